@@ -1,0 +1,23 @@
+# Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export MUJOCO_GL ?= disable
+export OMP_NUM_THREADS ?= 2
+
+$(VENV)/.installed: pyproject.toml constraints.txt
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -c constraints.txt -e '.[all,test]'
+	touch $@
+
+.PHONY: install demo test test-slow
+install: $(VENV)/.installed
+
+demo: $(VENV)/.installed  ## the main job on its built-in default
+	$(PY) recipes/esr_o2o.py
+
+test: $(VENV)/.installed  ## the default test suite
+	$(PY) -m pytest -q -m "not slow"
+
+test-slow: $(VENV)/.installed
+	$(PY) -m pytest -q -m slow

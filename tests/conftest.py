@@ -1,0 +1,15 @@
+"""Test-wide settings: one thread (the CI machine has two cores) and quiet TorchRL warnings."""
+import os
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+os.environ.setdefault("RL_WARNINGS", "False")
+
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(autouse=True)
+def _seed():
+    torch.manual_seed(0)

@@ -1,0 +1,90 @@
+"""Paper-style score tables and their JSON summary."""
+
+import json
+
+import numpy as np
+import pytest
+
+from torchrl_esr.report import aggregate, format_score_table, score_summary, score_table
+
+REPS = 200
+RESULTS = {
+    "esr": {
+        "reacher": {"offline": [1.0, 2.0, 3.0, 4.0], "online": [10.0, 10.0, 10.0, 10.0]},
+        "walker": {"offline": [5.0, 6.0, 7.0, 8.0], "online": [20.0, 20.0, 20.0, 20.0]},
+    },
+    "sac": {
+        "reacher": {"offline": None, "online": [4.0, 4.0, 4.0, 4.0]},
+        "walker": {"online": [6.0, 6.0, 6.0, 6.0]},
+    },
+}
+
+
+def _lines(table: str) -> dict[str, list[str]]:
+    """Table rows by their first cell, each split into cells."""
+    rows = [line.strip("|").split(" | ") for line in table.splitlines() if line.startswith("| ")]
+    return {row[0].strip(): [cell.strip() for cell in row[1:]] for row in rows}
+
+
+def test_table_cells_read_offline_arrow_online_with_intervals():
+    rows = _lines(score_table(RESULTS, reps=REPS))
+    assert rows["env"] == ["esr (4 seeds)", "sac (4 seeds)"]
+    esr_reacher = aggregate({"x": np.array([[1.0], [2.0], [3.0], [4.0]])}, reps=REPS)["x"]
+    low, high = esr_reacher.iqm_ci
+    # IQM of 1..4 = mean(2, 3) = 2.5; constant online scores have a zero-width interval.
+    assert rows["reacher"][0] == f"2.5 [{low:.1f}, {high:.1f}] → 10.0 [10.0, 10.0]"
+    assert rows["reacher"][1] == "— → 4.0 [4.0, 4.0]"
+    assert rows["walker"][1] == "— → 6.0 [6.0, 6.0]"
+
+
+def test_overall_row_pools_seeds_and_envs():
+    summary = score_summary(RESULTS, reps=REPS)
+    overall = summary["algos"]["esr"]["overall"]
+    assert overall["offline"]["iqm"] == pytest.approx(4.5)  # middle half of 1..8: 3, 4, 5, 6
+    assert overall["offline"]["tasks"] == 2
+    assert overall["online"]["iqm"] == pytest.approx(15.0)
+    assert summary["algos"]["sac"]["overall"]["offline"] is None
+    rows = _lines(format_score_table(summary))
+    assert rows["IQM over envs"][0].startswith("4.5 [")
+    assert rows["IQM over envs"][0].endswith("→ 15.0 [15.0, 15.0]")
+
+
+def test_summary_is_json_serialisable_and_round_trips():
+    summary = score_summary(RESULTS, reps=REPS)
+    restored = json.loads(json.dumps(summary))
+    assert restored == summary
+    assert restored["envs"] == ["reacher", "walker"]
+    assert restored["algos"]["esr"]["envs"]["walker"]["online"]["seeds"] == 4
+    assert format_score_table(restored) == format_score_table(summary)
+
+
+def test_few_seeds_get_a_footnote_and_decimals_apply():
+    results = {"pex": {"reacher": {"offline": [1.234, 1.234], "online": [2.0, 2.0]}}}
+    table = score_table(results, reps=REPS, decimals=2)
+    assert "1.23 [1.23, 1.23]¹ → 2.00 [2.00, 2.00]¹" in table
+    assert "pex (2 seeds)" in table
+    assert "- ¹ IQM of 2 values trims nothing and equals the mean" in table
+    assert "IQM over envs" not in table  # one env: no overall row
+
+
+def test_unequal_seeds_across_envs_give_no_overall_score_and_say_why():
+    results = {"iql": {"a": {"online": [1.0, 2.0, 3.0, 4.0]}, "b": {"online": [1.0] * 5}}}
+    summary = score_summary(results, reps=REPS)
+    assert summary["algos"]["iql"]["overall"]["online"] is None
+    table = format_score_table(summary)
+    assert "iql (4–5 seeds)" in table
+    assert "needs the same seeds on every env" in table
+
+
+@pytest.mark.parametrize(
+    ("results", "match"),
+    [
+        ({}, "results is empty"),
+        ({"a": {"e": {"online": [1.0], "final": [2.0]}}}, "expected only"),
+        ({"a": {"e": {"offline": None}}}, "neither offline nor online"),
+        ({"a": {"e": {"online": [[1.0, 2.0]]}}}, "one score per seed"),
+    ],
+)
+def test_bad_results_are_rejected(results, match):
+    with pytest.raises(ValueError, match=match):
+        score_summary(results, reps=REPS)

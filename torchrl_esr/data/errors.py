@@ -1,0 +1,24 @@
+"""The one error type of ``torchrl_esr.data`` and the hints its messages share."""
+
+from __future__ import annotations
+
+__all__ = ["DatasetError", "ACCEPTED_LAYOUTS", "COLLECT_COMMAND"]
+
+COLLECT_COMMAND = "python recipes/collect_dataset.py env=<pair> level=<level>"
+
+ACCEPTED_LAYOUTS = (
+    "  - a Minari dataset id such as 'esr/reacher-top_left/expert-v0', looked up under the "
+    "given root or $MINARI_DATASETS_PATH (<root>/<id>/data/main_data.hdf5);\n"
+    "  - a Minari dataset folder (the one holding data/main_data.hdf5);\n"
+    "  - a UTDS/ExORL episode folder holding episode_<idx:06d>_<len>.npz files "
+    "(directly or in its data/ subfolder);\n"
+    "  - a D4RL .hdf5 file with observations, actions, rewards, terminals, timeouts."
+)
+
+
+class DatasetError(ValueError):
+    """A dataset is missing, malformed or does not fit the target environment.
+
+    Every message names the problem and how to fix it; nothing on disk is changed
+    when it is raised.
+    """

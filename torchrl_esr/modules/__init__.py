@@ -1,0 +1,21 @@
+"""TensorDict modules of ESR-O2O: successor-feature and Q-head ensembles, basic features, actor."""
+from torchrl_esr.modules.actor import make_actor
+from torchrl_esr.modules.ensemble import EnsembleLayerNorm, EnsembleLinear, EnsembleMLP
+from torchrl_esr.modules.factory import ENSEMBLE_KINDS, ESRNetworks, make_esr_networks, specs_from_dims
+from torchrl_esr.modules.features import FEATURE_KINDS, BasicFeature
+from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
+
+__all__ = [
+    "BasicFeature",
+    "ENSEMBLE_KINDS",
+    "ESRNetworks",
+    "EnsembleLayerNorm",
+    "EnsembleLinear",
+    "EnsembleMLP",
+    "FEATURE_KINDS",
+    "QHeadEnsemble",
+    "SuccessorFeatureEnsemble",
+    "make_actor",
+    "make_esr_networks",
+    "specs_from_dims",
+]

@@ -1,0 +1,154 @@
+"""Ensembles of MLPs whose members run in one batched matmul per layer.
+
+Every parameter carries a leading member dimension ``n``: a layer's weight is
+``[n, in, out]``, so the whole ensemble is one ``torch.baddbmm`` per layer instead of
+``n`` separate ``F.linear`` calls. ``vectorized=False`` runs the same parameters
+member by member (the loop path), which gives the same numbers and exists to check
+the vectorised path and to benchmark it.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class EnsembleLinear(nn.Module):
+    """``n`` independent affine maps ``x_k @ W_k + b_k``.
+
+    Args:
+        num_members: ensemble size ``n``.
+        in_features: input width.
+        out_features: output width.
+        bias: whether to add a per-member bias.
+
+    The input is ``[m, N, in]`` with ``m`` equal to ``n`` (one input per member) or to
+    1 (one input shared by all members); the output is ``[n, N, out]``. Each member is
+    initialised like ``nn.Linear`` (uniform in ``+-1/sqrt(in)``), independently.
+    """
+
+    def __init__(self, num_members: int, in_features: int, out_features: int, bias: bool = True):
+        super().__init__()
+        self.num_members = num_members
+        self.in_features = in_features
+        self.out_features = out_features
+        self.weight = nn.Parameter(torch.empty(num_members, in_features, out_features))
+        self.bias = nn.Parameter(torch.empty(num_members, 1, out_features)) if bias else None
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        bound = 1.0 / math.sqrt(self.in_features)
+        nn.init.uniform_(self.weight, -bound, bound)
+        if self.bias is not None:
+            nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.expand(self.num_members, *x.shape[1:])  # [n, N, in] (a view when shared)
+        if self.bias is None:
+            return torch.bmm(x, self.weight)  # [n, N, out]
+        return torch.baddbmm(self.bias, x, self.weight)  # [n, N, out]
+
+    def forward_member(self, x: torch.Tensor, k: int) -> torch.Tensor:
+        """Member ``k`` alone: ``[N, in] -> [N, out]``."""
+        bias = None if self.bias is None else self.bias[k, 0]
+        return F.linear(x, self.weight[k].T, bias)
+
+    def extra_repr(self) -> str:
+        return f"num_members={self.num_members}, in_features={self.in_features}, out_features={self.out_features}, bias={self.bias is not None}"
+
+
+class EnsembleLayerNorm(nn.Module):
+    """LayerNorm over the last dimension with a separate affine transform per member."""
+
+    def __init__(self, num_members: int, features: int, eps: float = 1e-5):
+        super().__init__()
+        self.features = features
+        self.eps = eps
+        self.weight = nn.Parameter(torch.ones(num_members, 1, features))
+        self.bias = nn.Parameter(torch.zeros(num_members, 1, features))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # x: [n, N, features]
+        return F.layer_norm(x, (self.features,), eps=self.eps) * self.weight + self.bias
+
+    def forward_member(self, x: torch.Tensor, k: int) -> torch.Tensor:
+        return F.layer_norm(x, (self.features,), self.weight[k, 0], self.bias[k, 0], self.eps)
+
+
+class EnsembleMLP(nn.Module):
+    """``n`` independent MLPs: Linear -> [LayerNorm] -> activation per hidden layer, then Linear.
+
+    Args:
+        num_members: ensemble size ``n``.
+        in_features: input width.
+        out_features: output width of every member.
+        num_cells: hidden widths (``()`` makes each member a single affine map).
+        layer_norm: LayerNorm after every hidden Linear (the paper's choice).
+        activation: activation class.
+        bias_out: whether the last Linear has a bias (``False`` for ``Q = psi^T w``).
+        vectorized: ``True`` evaluates all members in one batched call per layer;
+            ``False`` loops over members (same numbers, slower).
+
+    Input ``[m, *batch, in]`` with ``m in {1, n}`` (1: shared input); output ``[n, *batch, out]``.
+    """
+
+    def __init__(
+        self,
+        num_members: int,
+        in_features: int,
+        out_features: int,
+        num_cells: Sequence[int] = (256, 256),
+        *,
+        layer_norm: bool = True,
+        activation: type[nn.Module] = nn.ReLU,
+        bias_out: bool = True,
+        vectorized: bool = True,
+    ):
+        super().__init__()
+        if num_members < 1:
+            raise ValueError(f"An ensemble needs at least one member, got num_members={num_members}.")
+        self.num_members = num_members
+        self.in_features = in_features
+        self.out_features = out_features
+        self.vectorized = vectorized
+        widths = [in_features, *num_cells]
+        self.hidden = nn.ModuleList(
+            EnsembleLinear(num_members, w_in, w_out) for w_in, w_out in zip(widths[:-1], widths[1:])
+        )
+        self.norms = nn.ModuleList(EnsembleLayerNorm(num_members, w) for w in num_cells) if layer_norm else None
+        self.activation = activation()
+        self.out = EnsembleLinear(num_members, widths[-1], out_features, bias=bias_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.shape[0] not in (1, self.num_members):
+            raise ValueError(
+                f"EnsembleMLP with {self.num_members} members got an input whose leading (member) "
+                f"dimension is {x.shape[0]}; expected 1 (shared input) or {self.num_members}."
+            )
+        batch = x.shape[1:-1]
+        x = x.reshape(x.shape[0], -1, x.shape[-1])  # [m, N, in]
+        y = self._forward_vectorized(x) if self.vectorized else self._forward_loop(x)
+        return y.reshape(self.num_members, *batch, self.out_features)  # [n, *batch, out]
+
+    def _forward_vectorized(self, x: torch.Tensor) -> torch.Tensor:
+        for i, layer in enumerate(self.hidden):
+            x = layer(x)  # [n, N, width]
+            if self.norms is not None:
+                x = self.norms[i](x)
+            x = self.activation(x)
+        return self.out(x)  # [n, N, out]
+
+    def _forward_loop(self, x: torch.Tensor) -> torch.Tensor:
+        members = []
+        for k in range(self.num_members):
+            h = x[k if x.shape[0] > 1 else 0]  # [N, in]
+            for i, layer in enumerate(self.hidden):
+                h = layer.forward_member(h, k)
+                if self.norms is not None:
+                    h = self.norms[i].forward_member(h, k)
+                h = self.activation(h)
+            members.append(self.out.forward_member(h, k))
+        return torch.stack(members)  # [n, N, out]

@@ -1,0 +1,89 @@
+"""Build the ESR-O2O networks from an environment's or a dataset's specs."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from torchrl.data import Bounded, Composite, TensorSpec
+from torchrl.modules import ProbabilisticActor
+
+from torchrl_esr.modules.actor import make_actor
+from torchrl_esr.modules.features import BasicFeature, FeatureKind
+from torchrl_esr.modules.successor import HeadKind, QHeadEnsemble, SuccessorFeatureEnsemble
+
+EnsembleKind = Literal["full", "shared_sr", "vanilla"]
+ENSEMBLE_KINDS: tuple[str, ...] = ("full", "shared_sr", "vanilla")
+
+
+@dataclass
+class ESRNetworks:
+    """Everything ESRLoss needs: the actor, psi ensemble, Q heads and basic feature."""
+
+    actor: ProbabilisticActor
+    successor_features: SuccessorFeatureEnsemble
+    qvalue: QHeadEnsemble
+    feature: BasicFeature
+    ensemble: EnsembleKind
+
+
+def specs_from_dims(observation_dim: int, action_dim: int) -> tuple[Composite, Bounded]:
+    """Observation and action specs for data without an env (actions in [-1, 1])."""
+    observation_spec = Composite(observation=Bounded(-torch.inf, torch.inf, (observation_dim,)))
+    return observation_spec, Bounded(-1.0, 1.0, (action_dim,))
+
+
+def make_esr_networks(
+    observation_spec: TensorSpec,
+    action_spec: TensorSpec,
+    *,
+    num_members: int = 10,
+    ensemble: EnsembleKind = "full",
+    head: HeadKind = "mlp",
+    feature: FeatureKind = "observation",
+    sf_cells: Sequence[int] = (256, 256),
+    head_cells: Sequence[int] = (256,),
+    actor_cells: Sequence[int] = (256, 256),
+    observation_key: str = "observation",
+) -> ESRNetworks:
+    """Build the actor and ensembles with sizes read from the specs.
+
+    Args:
+        observation_spec: a ``Composite`` holding ``observation_key`` (e.g. ``env.observation_spec``)
+            or the observation's own spec.
+        action_spec: the action's bounded spec (e.g. ``env.action_spec``).
+        num_members: ``n``, the number of Q heads (and of psi members when ``ensemble="full"``).
+        ensemble: ``"full"`` (n psi, n heads: ESR-O2O), ``"shared_sr"`` (one psi shared by n heads:
+            "w/o ensemble SR"), ``"vanilla"`` (one psi, two heads; pair it with
+            ``ESRLoss(target="min")``). ``num_members`` is ignored for ``"vanilla"``.
+        head: ``"mlp"`` or ``"linear"`` (Q = psi^T w).
+        feature: basic feature phi, see :class:`BasicFeature`.
+    """
+    if ensemble not in ENSEMBLE_KINDS:
+        raise ValueError(f"Unknown ensemble kind {ensemble!r}; choose one of {ENSEMBLE_KINDS}.")
+    if num_members < 1:
+        raise ValueError(f"num_members must be >= 1, got {num_members}.")
+    if isinstance(observation_spec, Composite):
+        if observation_key not in observation_spec.keys():
+            raise KeyError(
+                f"The observation spec has no {observation_key!r} entry (it has {list(observation_spec.keys())}); "
+                "flatten the observation into one vector (e.g. torchrl's CatTensors) or pass observation_key."
+            )
+        observation_spec = observation_spec[observation_key]
+    if isinstance(action_spec, Composite):
+        action_spec = action_spec["action"]
+    observation_dim, action_dim = observation_spec.shape[-1], action_spec.shape[-1]
+    num_heads = 2 if ensemble == "vanilla" else num_members
+    num_psi = num_heads if ensemble == "full" else 1
+    basic_feature = BasicFeature(feature)
+    feature_dim = basic_feature.dim(observation_dim, action_dim)
+    return ESRNetworks(
+        actor=make_actor(observation_dim, action_spec, actor_cells, observation_key=observation_key),
+        successor_features=SuccessorFeatureEnsemble(
+            num_psi, observation_dim, action_dim, feature_dim, sf_cells, in_keys=(observation_key, "action")
+        ),
+        qvalue=QHeadEnsemble(num_heads, feature_dim, head, head_cells),
+        feature=basic_feature,
+        ensemble=ensemble,
+    )

@@ -1,0 +1,131 @@
+"""TensorDict modules for ensembles of successor features and of the Q heads reading them."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+
+from torchrl_esr.modules.ensemble import EnsembleMLP
+
+HeadKind = Literal["mlp", "linear"]
+
+
+class SuccessorFeatureEnsemble(TensorDictModuleBase):
+    """``n`` successor-feature networks psi_k(s, a) -> R^{dim phi}, run as one batched call.
+
+    Each member is an MLP on concat(observation, action) with LayerNorm after every
+    hidden Linear and ReLU, initialised independently of the others.
+
+    Args:
+        num_members: ensemble size ``n`` (1 for the shared-SR ablations).
+        observation_dim: width of the observation.
+        action_dim: width of the action.
+        feature_dim: width of the basic feature phi (the output width).
+        num_cells: hidden widths.
+        in_keys: observation and action keys.
+        out_key: where the successor features are written.
+
+    Called on a tensordict with batch ``[*B]`` it returns a new tensordict with batch
+    ``[n, *B]`` holding ``out_key`` of shape ``[n, *B, feature_dim]``. The loss uses the
+    tensor method :meth:`features` directly.
+
+    Examples:
+        >>> sf = SuccessorFeatureEnsemble(4, observation_dim=3, action_dim=2, feature_dim=3, num_cells=(8,))
+        >>> td = TensorDict({"observation": torch.randn(5, 3), "action": torch.randn(5, 2)}, [5])
+        >>> sf(td)["successor_features"].shape
+        torch.Size([4, 5, 3])
+    """
+
+    def __init__(
+        self,
+        num_members: int,
+        observation_dim: int,
+        action_dim: int,
+        feature_dim: int,
+        num_cells: Sequence[int] = (256, 256),
+        *,
+        in_keys: Sequence[NestedKey] = ("observation", "action"),
+        out_key: NestedKey = "successor_features",
+    ):
+        super().__init__()
+        self.in_keys = list(in_keys)
+        self.out_keys = [out_key]
+        self.num_members = num_members
+        self.feature_dim = feature_dim
+        self.net = EnsembleMLP(num_members, observation_dim + action_dim, feature_dim, num_cells)
+
+    @property
+    def vectorized(self) -> bool:
+        return self.net.vectorized
+
+    @vectorized.setter
+    def vectorized(self, value: bool) -> None:
+        self.net.vectorized = value
+
+    def features(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """psi_k(s, a) for every member: ``[*B, o], [*B, a] -> [n, *B, feature_dim]``."""
+        return self.net(torch.cat([observation, action], -1).unsqueeze(0))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        observation, action = (tensordict.get(key) for key in self.in_keys)
+        psi = self.features(observation, action)  # [n, *B, d]
+        return TensorDict({self.out_keys[0]: psi}, batch_size=psi.shape[:-1])
+
+
+class QHeadEnsemble(TensorDictModuleBase):
+    """``n`` Q heads, head k reading member k's successor features: ``[m, *B, d] -> [n, *B, 1]``.
+
+    Args:
+        num_members: number of heads ``n``.
+        feature_dim: width of the successor features.
+        head: ``"mlp"`` (the paper's nonlinear head: hidden layers with LayerNorm and ReLU)
+            or ``"linear"`` (classic successor features, ``Q_k = psi_k^T w_k``, no bias).
+        num_cells: hidden widths of the ``mlp`` head.
+        in_key: where the successor features are read.
+        out_key: where the Q values are written.
+
+    The input's leading dimension is ``n`` (one psi per head) or 1 (one psi shared by all
+    heads, the "w/o ensemble SR" and vanilla-SR ablations).
+    """
+
+    def __init__(
+        self,
+        num_members: int,
+        feature_dim: int,
+        head: HeadKind = "mlp",
+        num_cells: Sequence[int] = (256,),
+        *,
+        in_key: NestedKey = "successor_features",
+        out_key: NestedKey = "state_action_value",
+    ):
+        super().__init__()
+        if head not in ("mlp", "linear"):
+            raise ValueError(f"Unknown Q head {head!r}; choose 'mlp' or 'linear'.")
+        self.in_keys = [in_key]
+        self.out_keys = [out_key]
+        self.num_members = num_members
+        self.head = head
+        cells = tuple(num_cells) if head == "mlp" else ()
+        self.net = EnsembleMLP(num_members, feature_dim, 1, cells, bias_out=head == "mlp")
+
+    @property
+    def vectorized(self) -> bool:
+        return self.net.vectorized
+
+    @vectorized.setter
+    def vectorized(self, value: bool) -> None:
+        self.net.vectorized = value
+
+    def values(self, successor_features: torch.Tensor) -> torch.Tensor:
+        """Q_k(psi_k): ``[m, *B, d] -> [n, *B, 1]``."""
+        return self.net(successor_features)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        q = self.values(tensordict.get(self.in_keys[0]))  # [n, *B, 1]
+        out = tensordict.expand(q.shape[:-1]) if tensordict.batch_size[0] != q.shape[0] else tensordict
+        out.set(self.out_keys[0], q)
+        return out

@@ -126,6 +126,17 @@ def markdown(summary: dict, s: Settings, seeds: int, ratio: float, wall_s: float
         "for B in fewer online steps).",
         "Runs not optimal within the budget are counted at the budget, so means are lower "
         "bounds when that column is not 0.",
+        "",
+        "Why the two differ: SR keeps the reward in its own table w, regressed from observed "
+        "rewards (step size 1), so its first online visit to the old goal A with reward 0 sets "
+        "w[A] = 0 and all of its A-driven values vanish at once; it then explores (all-equal "
+        "Q) until it meets B and re-propagates by TD on M. IQL's Q holds the old reward in "
+        "every entry, which TD must unlearn pair by pair (a factor of about gamma per update "
+        "along the old route), so its greedy policy keeps returning to A's room; and its "
+        "tau = 0.9 expectile values on a mixed online buffer can rank a detour above the "
+        "shortest route. Both learn from online data only, with the same step size, batch "
+        "and exploration.",
+        "",
         "Per seed (None = not optimal within the budget): "
         + "; ".join(f"{name} {row['per_seed']}" for name, row in summary.items()) + ".",
         f"Settings: {json.dumps(s.__dict__)}. Wall time {wall_s:.1f} s.",

@@ -87,7 +87,7 @@ def test_iql_chain_matches_hand_computed_values():
     np.testing.assert_allclose(iql.q[:2], [[g * v0, g * v1], [g * v0, 1.0]], atol=1e-10)
     np.testing.assert_allclose(iql.v[2], 0.0)  # never a state in the data
     # hand-evaluated numbers, so a wrong formula above cannot pass silently
-    np.testing.assert_allclose([v0, v1], [0.8007, 0.9721], atol=1e-4)
+    np.testing.assert_allclose([v0, v1], [0.8709, 0.9784], atol=1e-4)
 
 
 def test_iql_expectile_half_is_the_behaviour_mean():

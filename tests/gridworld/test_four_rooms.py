@@ -92,7 +92,7 @@ def test_greedy_optimality_check():
     assert greedy_policy_is_optimal(env, good.astype(float))
     assert not greedy_policy_is_optimal(env, np.zeros((68, 4)))  # all ties
     detour = good.astype(float)
-    detour[env.start_state] = [0.0, 1.0, 0.0, 0.0]  # right leads away from B
+    detour[env.start_state] = [1.0, 0.0, 0.0, 0.0]  # up bumps into the edge: no progress
     assert not greedy_policy_is_optimal(env, detour)
 
 

@@ -11,6 +11,7 @@ from torchrl_esr.data.buffers import (
     make_online_buffer,
     relabel_dataset,
 )
+from torchrl_esr.data.collect import LEVELS, TD3Settings, collect_levels, dataset_id
 from torchrl_esr.data.dataset import OfflineDataset, load_dataset
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.importers import import_d4rl_hdf5, import_utds
@@ -21,6 +22,10 @@ __all__ = [
     "DatasetError",
     "FINETUNE_MODES",
     "FinetuneReplayBuffer",
+    "LEVELS",
+    "TD3Settings",
+    "collect_levels",
+    "dataset_id",
     "OfflineDataset",
     "TRANSITION_KEYS",
     "import_d4rl_hdf5",

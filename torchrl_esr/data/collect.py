@@ -39,7 +39,8 @@ from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss
 from tqdm.auto import tqdm
 
-from torchrl_esr.data.minari_io import write_dataset
+from torchrl_esr.data.errors import DatasetError
+from torchrl_esr.data.minari_io import minari_dataset_dir, write_dataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 
 __all__ = [
@@ -203,6 +204,16 @@ def _train_td3(make_env, frames: int, seed: int, cfg: TD3Settings, num_snapshots
     return replay_data, actor, snapshots
 
 
+def _refuse_existing(ids: list[str], root, overwrite: bool) -> None:
+    """Raise before any work when a dataset to write exists and may not be replaced."""
+    existing = [i for i in ids if minari_dataset_dir(i, root).exists()]
+    if existing and not overwrite:
+        raise DatasetError(
+            f"datasets {existing} already exist under {minari_dataset_dir('', root)}. Fix: pass "
+            "overwrite=True (recipe: overwrite=true) to collect them again, or bump the version."
+        )
+
+
 def _summary(data: TensorDict) -> dict:
     """Size and return facts of a level, stored in its metadata."""
     returns = episode_returns(data)
@@ -237,6 +248,7 @@ def collect_td3_levels(
     from torchrl_esr.envs import make_env as _make_env
 
     cfg = settings or TD3Settings()
+    _refuse_existing([dataset_id(family, task, level, version) for level in LEVELS], root, overwrite)
 
     def make_env(env_seed):
         return _make_env(family, task, seed=env_seed, with_physics=True)
@@ -257,11 +269,13 @@ def collect_td3_levels(
         snapshot.load_state_dict(state)
         data = rollouts_of(snapshot)
         candidates.append((at, data, _summary(data)["mean_return"]))
+    # At tiny budgets every snapshot may beat the final policy: then the weakest is medium.
     below = [c for c in candidates if c[2] <= expert_return] or [min(candidates, key=lambda c: c[2])]
-    medium_at, medium, _ = min(below, key=lambda c: abs(c[2] - expert_return / 2))
+    medium_at, medium, medium_return = min(below, key=lambda c: abs(c[2] - expert_return / 2))
     levels = {"medium": medium, "medium-replay": replay[:medium_at], "expert": expert, "replay": replay}
     common = {"family": family, "task": task, "frames": frames, "seed": seed, "algorithm": "td3",
-              "td3": asdict(cfg), "medium_snapshot_frames": medium_at, "rollout_noise_std": rollout_noise_std}
+              "td3": asdict(cfg), "medium_snapshot_frames": medium_at,
+              "medium_below_expert": bool(medium_return <= expert_return), "rollout_noise_std": rollout_noise_std}
     paths = {}
     for level in LEVELS:
         meta = {**common, "level": level, **_summary(levels[level])}
@@ -300,6 +314,8 @@ def collect_scripted(
     """
     from torchrl_esr.envs import make_env
 
+    did = dataset_id("metaworld", task, SCRIPTED_LEVEL, version)
+    _refuse_existing([did], root, overwrite)
     env = make_env("metaworld", task, seed=seed)
     scripted = _scripted_policy(task)
     rng = np.random.default_rng(seed)
@@ -320,7 +336,6 @@ def collect_scripted(
     data = torch.cat(parts)
     meta = {"family": "metaworld", "task": task, "level": SCRIPTED_LEVEL, "seed": seed, "algorithm": "scripted",
             "noise_std": noise_std, "success_rate": float(np.mean(successes)), **_summary(data)}
-    did = dataset_id("metaworld", task, SCRIPTED_LEVEL, version)
     path = write_dataset(did, data, root=root, overwrite=overwrite, metadata=meta)
     print(f"{did}: {meta['transitions']} transitions, {episodes} episodes, mean return "
           f"{meta['mean_return']:.1f}, success rate {meta['success_rate']:.2f}")

@@ -51,10 +51,17 @@ def draw_map(ax: Axes, env: FourRooms, title: str,
 
 def draw_values(ax: Axes, env: FourRooms, q: np.ndarray, title: str,
                 old_goal: int | None = None) -> AxesImage:
-    """Heat map of max_a q(s, a) on the map; returns the image (for a colour bar)."""
+    """Heat map of max_a q(s, a) on the map; returns the image (for a colour bar).
+
+    The colour scale leaves out the goal: it is terminal, so its row of ``q`` is never a
+    target and only keeps whatever it held before (it is drawn clipped to the scale).
+    """
     cmap = matplotlib.colormaps["viridis"].copy()
     cmap.set_bad(_WALL_COLOUR)
-    image = ax.imshow(value_grid(env, q.max(axis=1)), cmap=cmap)
+    values = q.max(axis=1)  # [n_states]
+    others = np.delete(values, env.goal_state)
+    image = ax.imshow(value_grid(env, values), cmap=cmap, vmin=min(others.min(), 0.0),
+                      vmax=others.max())
     _frame(ax, env, title, old_goal)
     return image
 

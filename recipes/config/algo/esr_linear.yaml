@@ -1,0 +1,6 @@
+# Ablation: classic successor features, Q = psi^T w.
+defaults:
+  - esr
+  - _self_
+name: esr_linear
+head: linear

@@ -1,0 +1,9 @@
+# A dataset this project collects (recipes/collect_dataset.py): Minari id esr/<family>-<task>/<level>-v0.
+kind: project
+level: medium-replay     # medium | medium-replay | expert | replay (DMC), scripted (Meta-World)
+source: null             # null: the project id above; else a Minari id, a UTDS folder or a D4RL .hdf5
+root: null               # Minari datasets folder; null = $MINARI_DATASETS_PATH (or ~/.minari/datasets)
+collect_if_missing: false
+collect_frames: 20000    # TD3 frames when collecting (UTDS used 2M)
+drop_invalid: false      # drop NaN/Inf transitions with a warning instead of stopping
+collect: {}              # extra arguments of torchrl_esr.data.collect.collect_levels

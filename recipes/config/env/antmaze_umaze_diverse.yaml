@@ -1,0 +1,5 @@
+# antmaze: umaze-diverse (offline, M_i) -> umaze-diverse (online, M_j); 700-step episodes, reward gap: none.
+name: antmaze_umaze_diverse
+backup_entropy: false     # RLPD turns the entropy backup off on AntMaze
+bc_coef: 2.5             # the paper adds behaviour cloning on AntMaze
+reward_shift: -1.0       # learners use r - 1 (RLPD, IQL); evaluation reports the env's reward

@@ -1,0 +1,5 @@
+# jaco: reach_top_right (offline, M_i) -> reach_bottom_right (online, M_j); 250-step episodes, reward gap: big.
+name: jaco_tr_br
+backup_entropy: true
+bc_coef: 0.0
+reward_shift: 0.0

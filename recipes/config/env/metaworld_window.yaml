@@ -1,0 +1,5 @@
+# metaworld: window-open (offline, M_i) -> window-close (online, M_j); 500-step episodes, reward gap: big.
+name: metaworld_window
+backup_entropy: true
+bc_coef: 0.0
+reward_shift: 0.0

@@ -1,0 +1,5 @@
+# reacher: top_left (offline, M_i) -> bottom_left (online, M_j); 1000-step episodes, reward gap: big.
+name: reacher
+backup_entropy: true
+bc_coef: 0.0
+reward_shift: 0.0

@@ -1,0 +1,32 @@
+# @package _global_
+# Quick demo: minutes on a 2-core CPU. Small networks and budgets; numbers are not the paper's.
+scale_name: demo
+network:
+  num_members: 4       # ensemble size of ensemble methods
+  sf_cells: [64, 64]
+  head_cells: [64]
+  actor_cells: [64, 64]
+dataset:
+  collect_if_missing: true
+  collect_frames: 6000
+  collect:
+    rollout_episodes: 2
+    td3: {hidden: 128, batch_size: 128, init_random_frames: 1000, frames_per_batch: 500, lr: 3.0e-4}
+pretrain:
+  steps: 3000
+  batch_size: 256
+  eval_every: 1000
+  log_every: 100
+  checkpoint_every: 1000
+finetune:
+  data: auto             # auto | online | relabeled | symmetric
+  frames: 6000
+  frames_per_batch: 250
+  segment_episodes: 2    # checkpoints at the end of every segment of whole episodes
+  updates_per_frame: 1
+  random_frames: 0
+  batch_size: 256
+  buffer_size: 100000
+  eval_every: 2000
+eval:
+  episodes: 2

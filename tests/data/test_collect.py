@@ -1,0 +1,77 @@
+"""Dataset collection: TD3 levels on reacher at a tiny budget, scripted Meta-World."""
+
+import numpy as np
+import pytest
+import torch
+from data_fakes import make_episodes
+
+from torchrl_esr.data import DatasetError, load_dataset
+from torchrl_esr.data.collect import LEVELS, TD3Settings, collect_levels, dataset_id, episode_returns
+
+FRAMES = 2000
+TINY = TD3Settings(hidden=32, batch_size=32, init_random_frames=500, frames_per_batch=500, lr=3e-4)
+
+
+def test_episode_returns_sum_complete_episodes_only():
+    data = make_episodes(lengths=(2, 3, 2), terminal_last=(True, False, False))
+    data["next", "done"][-1] = False  # the last episode is still running
+    rewards = data["next", "reward"].reshape(-1).double().numpy()
+    np.testing.assert_allclose(episode_returns(data), [rewards[:2].sum(), rewards[2:5].sum()])
+
+
+def test_dataset_ids():
+    assert dataset_id("reacher", "top_left", "medium-replay") == "esr/reacher-top_left/medium-replay-v0"
+
+
+@pytest.fixture(scope="module")
+def reacher_levels(tmp_path_factory):
+    root = tmp_path_factory.mktemp("minari")
+    paths = collect_levels(
+        "reacher", "top_left", FRAMES, seed=0, root=root, settings=TINY,
+        rollout_episodes=1, num_snapshots=2, progress=False,
+    )
+    return root, paths, {level: load_dataset(path) for level, path in paths.items()}
+
+
+@pytest.mark.slow
+def test_tiny_budget_gives_four_consistent_levels(reacher_levels):
+    root, paths, ds = reacher_levels
+    assert sorted(paths) == sorted(LEVELS)
+    assert paths["expert"] == root / "esr/reacher-top_left/expert-v0"
+    assert len(ds["replay"]) == FRAMES
+    assert len(ds["expert"]) == len(ds["medium"]) == 1000  # one 1000-step rollout each
+    snapshot = ds["medium"].metadata["medium_snapshot_frames"]
+    assert snapshot == FRAMES // 2 and len(ds["medium-replay"]) == snapshot
+    for key in ds["replay"].data.keys(include_nested=True, leaves_only=True):  # medium-replay is a prefix
+        assert torch.equal(ds["medium-replay"].data[key], ds["replay"].data[key][:snapshot]), key
+    for level in LEVELS:
+        meta = ds[level].metadata
+        assert meta["level"] == level and meta["transitions"] == len(ds[level])
+        np.testing.assert_allclose(meta["mean_return"], episode_returns(ds[level].data).mean() if meta["episodes"] else np.nan)
+    if ds["medium"].metadata["medium_below_expert"]:
+        assert ds["expert"].metadata["mean_return"] >= ds["medium"].metadata["mean_return"]
+    assert ds["replay"].data["physics"].dtype == torch.float64
+
+
+@pytest.mark.slow
+def test_relabelled_rewards_of_collected_data_equal_live_rewards(reacher_levels):
+    from torchrl_esr.envs import relabel_rewards
+
+    replay = load_dataset(reacher_levels[1]["replay"]).data
+    relabelled = relabel_rewards("reacher", "top_left", replay["next", "physics"].numpy(), replay["action"].numpy())
+    np.testing.assert_array_equal(relabelled, replay["next", "reward"].squeeze(-1).numpy())
+
+
+@pytest.mark.slow
+def test_existing_levels_are_refused_before_any_training(reacher_levels):
+    root = reacher_levels[0]
+    with pytest.raises(DatasetError, match="already exist"):
+        collect_levels("reacher", "top_left", FRAMES, root=root, settings=TINY)
+
+
+def test_metaworld_scripted_policy_reports_success(tmp_path):
+    paths = collect_levels("metaworld", "drawer-close", 500, seed=0, root=tmp_path, progress=False)
+    ds = load_dataset(paths["scripted"], expected_obs_dim=39, expected_action_dim=4)
+    assert len(ds) == 500 and ds.data["next", "truncated"][-1].item()
+    assert ds.metadata["success_rate"] == float(ds.data["next", "success"].any())
+    assert ds.metadata["success_rate"] == 1.0  # the scripted drawer-close policy solves it

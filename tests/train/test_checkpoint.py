@@ -1,0 +1,308 @@
+"""Checkpoints: exact round trips, atomicity under crashes, clear errors, and resume equivalence."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+
+from torchrl_esr.train.checkpoint import (
+    CHECKPOINT_DIR,
+    CheckpointError,
+    latest_checkpoint,
+    load_checkpoint,
+    read_progress,
+    save_checkpoint,
+)
+
+STORAGES = [LazyTensorStorage, LazyMemmapStorage]
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _rows(start: int, n: int) -> TensorDict:
+    """``n`` rows whose ``obs`` are the numbers ``start ..``; ``obs`` is [n, 2]."""
+    obs = torch.arange(start, start + n, dtype=torch.float32).unsqueeze(-1).expand(n, 2)
+    return TensorDict(obs=obs.clone(), batch_size=[n])
+
+
+def _objects(seed: int, storage=LazyTensorStorage, out_features: int = 1):
+    torch.manual_seed(seed)
+    model = nn.Linear(3, out_features)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
+    buffer = TensorDictReplayBuffer(storage=storage(16), batch_size=4)
+    return {"modules": {"model": model}, "optimizers": {"model": optimizer}, "buffers": {"rb": buffer}}
+
+
+def _train(state: dict, steps: int) -> None:
+    """Each step writes 3 rows (torch inputs, numpy targets), samples 4 and takes an Adam step."""
+    model = state["modules"]["model"]
+    optimizer = state["optimizers"]["model"]
+    buffer = state["buffers"]["rb"]
+    for _ in range(steps):
+        x = torch.randn(3, 3)  # [3, 3]
+        y = torch.as_tensor(np.random.normal(size=(3, 1)), dtype=torch.float32)  # [3, 1]
+        buffer.extend(TensorDict(x=x, y=y, batch_size=[3]))
+        batch = buffer.sample()
+        loss = (model(batch["x"]) - batch["y"]).pow(2).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+
+def _names(run_dir) -> list[str]:
+    return sorted(p.name for p in (run_dir / CHECKPOINT_DIR).iterdir())
+
+
+def _visible_names(run_dir) -> list[str]:
+    return [name for name in _names(run_dir) if not name.startswith(".")]
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_round_trip_restores_parameters_optimizer_and_buffer(tmp_path, storage):
+    state = _objects(0, storage)
+    _train(state, 7)  # 21 rows in a 16-row buffer: the writer cursor has wrapped to 5
+    path = save_checkpoint(tmp_path, {**state, "progress": {"phase": "offline", "step": 7}})
+
+    fresh = _objects(1, storage)
+    assert load_checkpoint(path, fresh) == {"phase": "offline", "step": 7}
+
+    for p, q in zip(state["modules"]["model"].parameters(), fresh["modules"]["model"].parameters()):
+        assert torch.equal(p, q)
+    saved_adam = state["optimizers"]["model"].state_dict()["state"]
+    loaded_adam = fresh["optimizers"]["model"].state_dict()["state"]
+    for index in (0, 1):
+        assert torch.equal(saved_adam[index]["exp_avg"], loaded_adam[index]["exp_avg"])
+        assert torch.equal(saved_adam[index]["exp_avg_sq"], loaded_adam[index]["exp_avg_sq"])
+        assert float(loaded_adam[index]["step"]) == 7.0
+    old, new = state["buffers"]["rb"], fresh["buffers"]["rb"]
+    assert len(new) == 16
+    assert torch.equal(old[:]["x"], new[:]["x"]) and torch.equal(old[:]["y"], new[:]["y"])
+
+    # The writer cursor came back too: the next row lands in slot 5 of both buffers.
+    slot_5_at_save = old[5]["x"].clone()
+    row = TensorDict(x=torch.full((1, 3), 9.0), y=torch.zeros(1, 1), batch_size=[1])
+    old.extend(row.clone())
+    new.extend(row.clone())
+    assert torch.equal(old[:]["x"], new[:]["x"]) and torch.equal(new[5]["x"], torch.full((3,), 9.0))
+
+    # Writing to the restored buffer did not write into the checkpoint.
+    again = _objects(2, storage)
+    load_checkpoint(path, again)
+    assert torch.equal(again["buffers"]["rb"][5]["x"], slot_5_at_save)
+
+
+def test_rng_streams_continue_after_restore(tmp_path):
+    path = save_checkpoint(tmp_path, {})
+    expected = (torch.rand(3), np.random.rand(3), random.random())
+    torch.manual_seed(123)
+    np.random.seed(123)
+    random.seed(123)
+    load_checkpoint(path, {})
+    got = (torch.rand(3), np.random.rand(3), random.random())
+    assert torch.equal(got[0], expected[0])
+    assert np.array_equal(got[1], expected[1])
+    assert got[2] == expected[2]
+
+
+def test_restore_rng_false_leaves_the_generators_alone(tmp_path):
+    path = save_checkpoint(tmp_path, {})
+    torch.manual_seed(5)
+    expected = torch.rand(3)
+    torch.manual_seed(5)
+    load_checkpoint(path, {}, restore_rng=False)
+    assert torch.equal(torch.rand(3), expected)
+
+
+def test_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path):
+    np.random.seed(0)
+    straight = _objects(0)
+    _train(straight, 20)
+
+    np.random.seed(0)
+    first_half = _objects(0)
+    _train(first_half, 10)
+    path = save_checkpoint(tmp_path, {**first_half, "progress": {"step": 10}})
+    resumed = _objects(7)  # other init, other RNG state: only the checkpoint can fix them
+    np.random.seed(7)
+    assert load_checkpoint(path, resumed)["step"] == 10
+    _train(resumed, 10)
+
+    for p, q in zip(straight["modules"]["model"].parameters(), resumed["modules"]["model"].parameters()):
+        assert torch.equal(p, q)
+
+
+def test_progress_is_readable_json_and_latest_keeps_two(tmp_path):
+    assert latest_checkpoint(tmp_path) is None
+    for step in (100, 200, 300):
+        save_checkpoint(tmp_path, {"progress": {"phase": "online", "step": step, "last_eval": 1.5}})
+    assert _names(tmp_path) == ["checkpoint-000000000001", "checkpoint-000000000002"]
+    latest = latest_checkpoint(tmp_path)
+    assert latest == tmp_path / CHECKPOINT_DIR / "checkpoint-000000000002"
+    manifest = json.loads((latest / "manifest.json").read_text())
+    assert manifest["metadata"]["progress"] == {"phase": "online", "step": 300, "last_eval": 1.5}
+    assert read_progress(latest)["step"] == 300
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_empty_buffer_round_trips_as_empty(tmp_path, storage):
+    empty = TensorDictReplayBuffer(storage=storage(8))
+    path = save_checkpoint(tmp_path, {"buffers": {"online": empty}})
+    target = TensorDictReplayBuffer(storage=storage(8))
+    target.extend(_rows(0, 3))
+    load_checkpoint(path, {"buffers": {"online": target}})
+    assert len(target) == 0
+    target.extend(_rows(10, 2))
+    assert target[:]["obs"][:, 0].tolist() == [10.0, 11.0]
+
+
+@pytest.mark.parametrize("failing_call", [1, 2], ids=["torchrl-publish", "seal-rename"])
+def test_crash_at_a_rename_keeps_the_previous_checkpoint(tmp_path, monkeypatch, failing_call):
+    state = _objects(0)
+    first = save_checkpoint(tmp_path, {**state, "progress": {"step": 1}})
+    saved_weight = state["modules"]["model"].weight.detach().clone()
+    with torch.no_grad():
+        state["modules"]["model"].weight.add_(1.0)
+    calls = []
+    replace = os.replace
+
+    def crash_on_nth_call(*args):
+        calls.append(args)
+        if len(calls) == failing_call:
+            raise OSError("disk vanished")
+        replace(*args)
+
+    monkeypatch.setattr(os, "replace", crash_on_nth_call)
+    with pytest.raises(OSError, match="disk vanished"):
+        save_checkpoint(tmp_path, {**state, "progress": {"step": 2}})
+    monkeypatch.undo()
+
+    assert _visible_names(tmp_path) == [first.name]  # nothing half-written under a real name
+    assert latest_checkpoint(tmp_path) == first
+    fresh = _objects(1)
+    assert load_checkpoint(first, fresh) == {"step": 1}
+    assert torch.equal(fresh["modules"]["model"].weight, saved_weight)
+    second = save_checkpoint(tmp_path, {"progress": {"step": 2}})
+    assert _names(tmp_path) == [first.name, second.name]  # the leftover is gone
+
+
+def test_crash_while_writing_the_buffer_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
+    state = _objects(0)
+    _train(state, 2)
+    first = save_checkpoint(tmp_path, {**state, "progress": {"step": 2}})
+    buffer = state["buffers"]["rb"]
+    dumps = buffer.dumps
+
+    def dies_halfway(path):
+        dumps(path)
+        raise RuntimeError("killed mid-write")
+
+    monkeypatch.setattr(buffer, "dumps", dies_halfway)
+    with pytest.raises(Exception, match="killed mid-write"):
+        save_checkpoint(tmp_path, {**state, "progress": {"step": 3}})
+    assert _names(tmp_path) == [first.name]
+    assert read_progress(latest_checkpoint(tmp_path)) == {"step": 2}
+
+
+def test_leftovers_of_a_killed_save_are_ignored_then_removed(tmp_path):
+    first = save_checkpoint(tmp_path, {"progress": {"step": 1}})
+    leftover = tmp_path / CHECKPOINT_DIR / ".checkpoint-000000000001.stage-0123abcd"
+    (leftover / "components").mkdir(parents=True)
+    assert latest_checkpoint(tmp_path) == first
+    second = save_checkpoint(tmp_path, {"progress": {"step": 2}})
+    assert _names(tmp_path) == [first.name, second.name]
+
+
+_KILLED_SAVE = """
+import os, shutil, signal, sys
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
+from torchrl_esr.train.checkpoint import save_checkpoint
+
+run_dir, kill_point = sys.argv[1:]
+buffer = TensorDictReplayBuffer(storage=LazyMemmapStorage(1024))
+buffer.extend(TensorDict(obs=torch.arange(1024.0).unsqueeze(-1), batch_size=[1024]))
+state = {"modules": {"m": torch.nn.Linear(4, 4)}, "buffers": {"rb": buffer}}
+save_checkpoint(run_dir, {**state, "progress": {"step": 1}})
+save_checkpoint(run_dir, {**state, "progress": {"step": 2}})
+
+def die(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGKILL)
+
+if kill_point == "mid-buffer-write":  # the storage is written, the writer is next
+    buffer.writer.dumps = die
+elif kill_point == "flushing-before-seal":
+    os.fsync = die
+elif kill_point == "pruning":  # the oldest checkpoint is renamed away, not yet deleted
+    shutil.rmtree = die
+save_checkpoint(run_dir, {**state, "progress": {"step": 3}})
+"""
+
+
+@pytest.mark.parametrize(
+    "kill_point, last_step",
+    [("mid-buffer-write", 2), ("flushing-before-seal", 2), ("pruning", 3)],
+)
+def test_sigkill_during_a_save_leaves_a_loadable_checkpoint(tmp_path, kill_point, last_step):
+    child = subprocess.run(
+        [sys.executable, "-c", _KILLED_SAVE, str(tmp_path), kill_point],
+        cwd=REPO_ROOT,
+        capture_output=True,
+    )
+    assert child.returncode == -signal.SIGKILL, child.stderr.decode()[-2000:]
+    assert any(name.startswith(".") for name in _names(tmp_path))  # it died mid-save
+
+    latest = latest_checkpoint(tmp_path)
+    buffer = TensorDictReplayBuffer(storage=LazyMemmapStorage(1024))
+    progress = load_checkpoint(latest, {"modules": {"m": nn.Linear(4, 4)}, "buffers": {"rb": buffer}})
+    assert progress == {"step": last_step}
+    assert torch.equal(buffer[:]["obs"][:, 0], torch.arange(1024.0))
+    resumed = save_checkpoint(tmp_path, {"progress": {"step": last_step + 1}})
+    assert _names(tmp_path) == [latest.name, resumed.name]
+
+
+def test_shape_mismatch_names_the_component_and_the_fix(tmp_path):
+    path = save_checkpoint(tmp_path, _objects(0, out_features=1))
+    with pytest.raises(CheckpointError) as error:
+        load_checkpoint(path, {"modules": _objects(0, out_features=4)["modules"]})
+    message = str(error.value)
+    assert str(path) in message
+    assert "module-model" in message and "size mismatch" in message
+    assert "resume=true" in message
+
+
+def test_missing_object_in_checkpoint_is_named(tmp_path):
+    path = save_checkpoint(tmp_path, {"modules": {"actor": nn.Linear(2, 2)}})
+    with pytest.raises(CheckpointError, match="module-critic"):
+        load_checkpoint(path, {"modules": {"critic": nn.Linear(2, 2)}})
+
+
+def test_missing_or_corrupt_checkpoint_gives_a_clear_error(tmp_path):
+    with pytest.raises(CheckpointError, match="No readable checkpoint at .*resume=true"):
+        load_checkpoint(tmp_path / "nowhere", {})
+
+    path = save_checkpoint(tmp_path, {"modules": {"m": nn.Linear(8, 8)}})
+    weights = sorted((path / "components").glob("*module-m/state/*.memmap"))
+    weights[0].write_bytes(b"\0" * 3)  # truncated tensor file
+    with pytest.raises(CheckpointError, match=f"{path} is damaged: .*module-m.* has 3 bytes, 256"):
+        load_checkpoint(path, {"modules": {"m": nn.Linear(8, 8)}})
+
+    (path / "manifest.json").write_text("{ not json")
+    with pytest.raises(CheckpointError, match="No readable checkpoint"):
+        load_checkpoint(path, {})
+
+
+def test_misspelt_state_entry_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="optimisers"):
+        save_checkpoint(tmp_path, {"optimisers": {}})

@@ -1,0 +1,189 @@
+"""Builders the recipes call: config checks, data, envs, agents, evaluation, logger.
+
+Each takes plain values or a config section and returns one thing; the recipe reads top
+to bottom as the experiment.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import torch
+from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardScaling, RewardSum, TransformedEnv
+from torchrl.record.loggers import get_logger
+
+from torchrl_esr.data import DatasetError, OfflineDataset, load_dataset
+from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id
+from torchrl_esr.data.minari_io import minari_dataset_dir
+from torchrl_esr.envs import TaskPair, env_dims, get_task_pair, make_env
+from torchrl_esr.modules import make_esr_networks, specs_from_dims
+from torchrl_esr.train.agent import Agent, ESRAgent
+from torchrl_esr.train.evaluate import evaluate
+
+AGENTS: dict[str, Callable[..., Agent]] = {}
+
+
+class ConfigError(ValueError):
+    """An invalid run configuration, with the setting to change."""
+
+
+def check_config(cfg: Mapping) -> TaskPair:
+    """Stop at start-up on settings that cannot work; returns the task pair."""
+    pair = get_task_pair(cfg["env"]["name"])
+    algo = cfg["algo"]
+    if algo.get("num_members", 1) < 1:
+        raise ConfigError(f"algo.num_members must be >= 1, got {algo['num_members']}.")
+    gamma = algo.get("gamma", 0.99)
+    if not 0 < gamma <= 1:
+        raise ConfigError(f"algo.gamma must be in (0, 1], got {gamma}.")
+    for section, key in (("pretrain", "steps"), ("finetune", "frames")):
+        if cfg[section][key] < 0:
+            raise ConfigError(f"{section}.{key} must be >= 0, got {cfg[section][key]}.")
+    segment = cfg["finetune"]["segment_episodes"] * pair.episode_length
+    if segment % cfg["finetune"]["frames_per_batch"]:
+        raise ConfigError(
+            f"finetune.frames_per_batch ({cfg['finetune']['frames_per_batch']}) must divide the segment of "
+            f"{cfg['finetune']['segment_episodes']} episodes x {pair.episode_length} steps."
+        )
+    if cfg["finetune"]["eval_every"] % cfg["finetune"]["frames_per_batch"]:
+        raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
+    data_mode = resolve_finetune_data(cfg["finetune"]["data"], pair, algo.get("finetune_data"))
+    if data_mode == "relabeled" and pair.family not in ("walker", "quadruped", "jaco", "reacher"):
+        raise ConfigError(f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric.")
+    return pair
+
+
+def resolve_finetune_data(mode: str, pair: TaskPair, algo_default: str | None = None) -> str:
+    """``auto``: the algorithm's own choice (``algo.finetune_data``) if it has one, else
+    ``online`` when the reward changes and ``symmetric`` when it does not (AntMaze)."""
+    if mode != "auto":
+        return mode
+    if algo_default:
+        return algo_default
+    return "online" if pair.reward_changes else "symmetric"
+
+
+# ---------------------------------------------------------------------------- data
+def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineDataset:
+    """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set."""
+    obs_dim, action_dim = env_dims(pair.family)
+    source = dataset_cfg.get("source") or dataset_id(pair.family, pair.offline_task, dataset_cfg["level"])
+    root = dataset_cfg.get("root")
+    is_project_id = not dataset_cfg.get("source")
+    if is_project_id and not minari_dataset_dir(source, root).exists():
+        if not dataset_cfg.get("collect_if_missing"):
+            raise DatasetError(
+                f"The offline dataset {source} does not exist under {minari_dataset_dir(source, root).parent}. Make it with\n"
+                f"    python recipes/collect_dataset.py env={pair.name} frames={dataset_cfg['collect_frames']}"
+                + (f" root={root}" if root else "")
+                + "\nor rerun with dataset.collect_if_missing=true, or point dataset.source at a UTDS folder, "
+                "a D4RL .hdf5 file or a Minari id."
+            )
+        collect = dict(dataset_cfg.get("collect") or {})
+        td3 = collect.pop("td3", None)
+        if td3 is not None:
+            collect["settings"] = TD3Settings(**td3)
+        collect_levels(pair.family, pair.offline_task, dataset_cfg["collect_frames"], seed, root, **collect)
+    return load_dataset(
+        source, root=root, expected_obs_dim=obs_dim, expected_action_dim=action_dim,
+        drop_invalid=dataset_cfg.get("drop_invalid", False),
+    )
+
+
+def normalized(dataset: OfflineDataset, reward_shift: float = 0.0) -> OfflineDataset:
+    """A copy whose observations are standardised by the dataset's own statistics.
+
+    ``reward_shift`` is added to every reward (AntMaze learners use r - 1).
+    """
+    data = dataset.data.clone(False)
+    data["observation"] = dataset.normalize(dataset.data["observation"])
+    data["next", "observation"] = dataset.normalize(dataset.data["next", "observation"])
+    if reward_shift:
+        data["next", "reward"] = dataset.data["next", "reward"] + reward_shift
+    return dataclasses.replace(dataset, data=data)
+
+
+# ---------------------------------------------------------------------------- envs
+def env_factory(
+    pair: TaskPair, task: str, dataset: OfflineDataset, *, reward_shift: float = 0.0, device: str = "cpu"
+) -> Callable[[int], EnvBase]:
+    """``seed -> env`` of ``task`` whose observations are normalised like the dataset's."""
+
+    def make(seed: int) -> EnvBase:
+        transforms = [
+            ObservationNorm(loc=dataset.obs_mean, scale=dataset.obs_std, in_keys=["observation"], standard_normal=True),
+            RewardSum(),
+        ]
+        if reward_shift:
+            transforms.insert(1, RewardScaling(loc=reward_shift, scale=1.0, in_keys=["reward"]))
+        return TransformedEnv(make_env(pair.family, task, seed=seed, device=device), Compose(*transforms))
+
+    return make
+
+
+def evaluator(make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
+    """``agent -> metrics`` on fresh eval envs seeded ``seed, seed + 1, ...`` per call."""
+    calls = {"count": 0}
+
+    def run(agent: Agent) -> dict[str, float]:
+        env = make_eval_env(seed + calls["count"])
+        calls["count"] += 1
+        try:
+            return evaluate(env, agent.policy, episodes, max_steps)
+        finally:
+            env.close()
+
+    return run
+
+
+# ---------------------------------------------------------------------------- agents
+def make_agent(algo: Mapping, network: Mapping, pair: TaskPair, *, compile: bool = False) -> Agent:
+    """Build the learner named ``algo.name`` with sizes from the pair's env specs."""
+    name = algo["name"]
+    builder = AGENTS.get(name)
+    if builder is None:
+        raise ConfigError(f"Unknown algorithm {name!r}; available: {sorted(AGENTS)}.")
+    obs_dim, action_dim = env_dims(pair.family)
+    return builder(algo, network, obs_dim, action_dim, compile=compile)
+
+
+def _esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+    networks = make_esr_networks(
+        *specs_from_dims(obs_dim, action_dim),
+        num_members=algo["num_members"],
+        ensemble=algo["ensemble"],
+        head=algo["head"],
+        feature=algo["feature"],
+        sf_cells=network["sf_cells"],
+        head_cells=network["head_cells"],
+        actor_cells=network["actor_cells"],
+    )
+    return ESRAgent(
+        networks,
+        lr=algo["lr"],
+        tau=algo["tau"],
+        gamma=algo["gamma"],
+        compile=compile,
+        target=algo["target"],
+        backup_entropy=algo["backup_entropy"],
+        sr_grad_from_q=algo["sr_grad_from_q"],
+        bc_coef=algo["bc_coef"],
+        alpha_init=algo["alpha_init"],
+        fixed_alpha=algo["fixed_alpha"],
+        target_entropy=algo["target_entropy"],
+    )
+
+
+AGENTS["esr"] = _esr_agent
+
+
+def make_logger(logger_cfg: Mapping, run_dir: Path):
+    """TorchRL logger writing under ``run_dir/logs`` (CSV always works offline)."""
+    return get_logger(logger_cfg["backend"], logger_name=str(run_dir / "logs"), experiment_name="metrics", **logger_cfg.get("kwargs", {}))
+
+
+def set_threads(threads: int | None) -> None:
+    """Use ``threads`` intra-op threads (``None``: PyTorch's default)."""
+    if threads:
+        torch.set_num_threads(threads)

@@ -1,0 +1,183 @@
+"""The two phases of offline-to-online training: pre-train on a buffer, fine-tune with a collector.
+
+Both phases are resumable. Their state lives in a :class:`Progress` that every checkpoint
+stores; a phase called with a restored ``Progress`` continues where it stopped. The online
+phase runs in segments of whole episodes, each with a fresh ``Collector`` whose env is
+seeded from the segment index, so a run resumed at a segment boundary collects exactly
+the transitions an uninterrupted run would have.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+from tqdm.auto import tqdm
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+from torchrl.record.loggers import Logger
+
+from torchrl_esr.train.agent import Agent, as_metrics
+
+Evaluate = Callable[[Agent], dict[str, float]]
+Checkpoint = Callable[[], None]
+
+
+@dataclass
+class Progress:
+    """Where a run stands; saved with every checkpoint as JSON."""
+
+    phase: str = "offline"  # "offline", "online" or "done"
+    offline_step: int = 0
+    online_frames: int = 0
+    offline_seconds: float = 0.0
+    online_seconds: float = 0.0
+    offline_evals: list = field(default_factory=list)  # [[step, {metric: value}], ...]
+    online_evals: list = field(default_factory=list)  # [[frames, {metric: value}], ...]
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _bar(total: int, initial: int, desc: str, unit: str, show: bool) -> tqdm:
+    """A progress bar; redrawn every 10 s instead of 10 times a second when not on a terminal."""
+    interval = 0.1 if sys.stderr.isatty() else 10.0
+    return tqdm(total=total, initial=initial, desc=desc, unit=unit, disable=not show, mininterval=interval)
+
+
+def _log(logger: Logger | None, prefix: str, values: dict[str, float], step: int) -> None:
+    if logger is not None:
+        for name, value in values.items():
+            logger.log_scalar(f"{prefix}/{name}", value, step=step)
+
+
+def _postfix(metrics: dict[str, float], last_eval: dict[str, float] | None) -> dict[str, str]:
+    shown = {k: f"{metrics[k]:.3g}" for k in ("loss_sr", "loss_qvalue", "loss_actor") if k in metrics}
+    if last_eval:
+        shown["eval"] = f"{last_eval['return']:.1f}"
+    return shown
+
+
+def pretrain(
+    agent: Agent,
+    sample: Callable[[], object],
+    progress: Progress,
+    *,
+    steps: int,
+    evaluate: Evaluate,
+    eval_every: int,
+    log_every: int,
+    checkpoint: Checkpoint,
+    checkpoint_every: int,
+    logger: Logger | None = None,
+    show_progress: bool = True,
+) -> None:
+    """Offline pre-training (Algorithm 1): ``steps`` gradient updates on batches from ``sample``.
+
+    Evaluates every ``eval_every`` steps (and at the end), logs losses every ``log_every``,
+    checkpoints every ``checkpoint_every`` and at the end of the phase.
+    """
+    bar = _bar(steps, progress.offline_step, "offline pre-training", "step", show_progress)
+    last_eval = progress.offline_evals[-1][1] if progress.offline_evals else None
+    started = time.perf_counter() - progress.offline_seconds
+    while progress.offline_step < steps:
+        metrics = as_metrics(agent.update(sample()))
+        progress.offline_step += 1
+        step = progress.offline_step
+        if step % log_every == 0:
+            _log(logger, "offline", metrics, step)
+            bar.set_postfix(_postfix(metrics, last_eval), refresh=False)
+        if step % eval_every == 0 or step == steps:
+            last_eval = evaluate(agent)
+            progress.offline_evals.append([step, last_eval])
+            _log(logger, "offline", {f"eval_{k}": v for k, v in last_eval.items()}, step)
+        bar.update(1)
+        if step % checkpoint_every == 0 or step == steps:
+            progress.offline_seconds = time.perf_counter() - started
+            if step == steps:
+                progress.phase = "online"
+            checkpoint()
+    bar.close()
+
+
+def finetune(
+    agent: Agent,
+    make_env: Callable[[int], EnvBase],
+    buffer,
+    progress: Progress,
+    *,
+    frames: int,
+    segment_frames: int,
+    frames_per_batch: int,
+    updates_per_frame: float,
+    random_frames: int,
+    batch_size: int,
+    evaluate: Evaluate,
+    eval_every: int,
+    checkpoint: Checkpoint,
+    logger: Logger | None = None,
+    show_progress: bool = True,
+) -> None:
+    """Online fine-tuning (Algorithm 2): collect with ``agent.policy``, store, update.
+
+    Args:
+        make_env: ``segment index -> env`` (seeded from the index).
+        buffer: has ``extend(transitions)`` and ``sample()``.
+        frames: the online budget in env steps.
+        segment_frames: frames per collector segment (a multiple of the episode length);
+            checkpoints are written at segment ends.
+        frames_per_batch: frames the collector returns between update rounds.
+        updates_per_frame: gradient updates per collected frame (UTD ratio).
+        random_frames: uniformly random actions for the first frames (0 for pre-trained agents).
+        batch_size: buffer size below which no update is made.
+        evaluate: evaluated every ``eval_every`` frames and at the end.
+    """
+    if segment_frames % frames_per_batch:
+        raise ValueError(f"segment_frames ({segment_frames}) must be a multiple of frames_per_batch ({frames_per_batch}).")
+    bar = _bar(frames, progress.online_frames, "online fine-tuning", "frame", show_progress)
+    last_eval = progress.online_evals[-1][1] if progress.online_evals else None
+    started = time.perf_counter() - progress.online_seconds
+    pending_updates, metrics = 0.0, {}
+    while progress.online_frames < frames:
+        segment = progress.online_frames // segment_frames
+        collector = Collector(
+            make_env(segment),
+            agent.policy,
+            frames_per_batch=frames_per_batch,
+            total_frames=min(segment_frames, frames - progress.online_frames),
+            init_random_frames=max(0, random_frames - progress.online_frames),
+            auto_register_policy_transforms=False,
+        )
+        for batch in collector:
+            transitions = batch.reshape(-1)
+            buffer.extend(transitions)
+            progress.online_frames += transitions.numel()
+            _log_episodes(logger, transitions, progress.online_frames)
+            pending_updates += updates_per_frame * transitions.numel()
+            if len(buffer) >= batch_size:
+                while pending_updates >= 1:
+                    metrics = as_metrics(agent.update(buffer.sample()))
+                    pending_updates -= 1
+                _log(logger, "online", metrics, progress.online_frames)
+            frames_done = progress.online_frames
+            if frames_done % eval_every == 0 or frames_done == frames:
+                last_eval = evaluate(agent)
+                progress.online_evals.append([frames_done, last_eval])
+                _log(logger, "online", {f"eval_{k}": v for k, v in last_eval.items()}, frames_done)
+            bar.update(transitions.numel())
+            bar.set_postfix(_postfix(metrics, last_eval), refresh=False)
+        collector.shutdown()
+        pending_updates = 0.0
+        progress.online_seconds = time.perf_counter() - started
+        if progress.online_frames >= frames:
+            progress.phase = "done"
+        checkpoint()
+    bar.close()
+
+
+def _log_episodes(logger: Logger | None, transitions, frames: int) -> None:
+    """Log the mean return of the training episodes that ended in ``transitions`` (from ``RewardSum``)."""
+    done = transitions["next", "done"].squeeze(-1)
+    if logger is not None and done.any() and ("next", "episode_reward") in transitions.keys(True):
+        logger.log_scalar("online/train_return", transitions["next", "episode_reward"][done].mean().item(), step=frames)

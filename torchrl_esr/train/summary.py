@@ -1,0 +1,41 @@
+"""The ``summary.json`` of a run: scores on M_i and M_j, budgets, wall time and speed."""
+from __future__ import annotations
+
+from torchrl_esr.data import OfflineDataset
+from torchrl_esr.envs import TaskPair
+from torchrl_esr.train.loop import Progress
+
+
+def _rate(count: int, seconds: float) -> float | None:
+    return count / seconds if seconds > 0 else None
+
+
+def run_summary(config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress, process_seconds: float) -> dict:
+    """Everything a results table needs from one run (scores are evaluation means)."""
+    offline_final = progress.offline_evals[-1][1] if progress.offline_evals else None
+    online_final = progress.online_evals[-1][1] if progress.online_evals else None
+    return {
+        "env": pair.name,
+        "algo": config["algo"]["name"],
+        "seed": config["seed"],
+        "scale": config.get("scale_name"),
+        "finetune_data": config["finetune"]["data"],
+        "dataset": {"id": dataset.dataset_id, "source": dataset.source, "transitions": len(dataset)},
+        "offline": {
+            "task": pair.offline_task,
+            "gradient_steps": progress.offline_step,
+            "score": offline_final,
+            "evals": progress.offline_evals,
+            "seconds": progress.offline_seconds,
+            "steps_per_second": _rate(progress.offline_step, progress.offline_seconds),
+        },
+        "online": {
+            "task": pair.online_task,
+            "frames": progress.online_frames,
+            "score": online_final,
+            "evals": progress.online_evals,
+            "seconds": progress.online_seconds,
+            "frames_per_second": _rate(progress.online_frames, progress.online_seconds),
+        },
+        "process_seconds": process_seconds,
+    }

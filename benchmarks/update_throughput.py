@@ -358,9 +358,9 @@ def markdown(report: dict) -> str:
         "",
         f"Command: `{settings['command']}`",
         "",
-        "Columns: updates/s; `x REDQ` = ESR time / REDQ time; `loop/vec` = loop time / vectorised time; "
+        "Columns: updates/s per configuration; `t A/t B` = time per update of A over that of B (above 1: A is slower); "
         "`GFLOP` = matmul FLOPs of one ESR update; `%peak` = achieved FLOP/s / matmul peak; "
-        "`growth` = ESR updates/s relative to the smallest n.",
+        "`growth` = updates/s relative to the smallest n.",
     ]
     compiled = COMPILED_CONFIG.name
     for env in dict.fromkeys(r["env"] for r in rows):
@@ -368,7 +368,7 @@ def markdown(report: dict) -> str:
             "",
             f"### {env} (obs {ENVS[env][0]}, act {ENVS[env][1]})",
             "",
-            "| n | esr | esr_loop | esr_compiled | esr_finetune | redq | sac | x REDQ | x SAC | loop/vec | compiled/eager | GFLOP | %peak esr | %peak compiled | %peak finetune | growth esr | growth redq |",
+            "| n | esr | esr_loop | esr_compiled | esr_finetune | redq | sac | t esr/t redq | t esr/t sac | t loop/t vec | t compiled/t eager | GFLOP | %peak esr | %peak compiled | %peak finetune | growth esr | growth redq |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for n in sorted({r["num_members"] for r in rows if r["env"] == env}):

@@ -65,6 +65,7 @@ def main(cfg: DictConfig) -> None:
         data_mode, online_buffer, train_data, batch_size=cfg.finetune.batch_size,
         relabel=(pair.family, pair.online_task) if data_mode == "relabeled" else None,
     )
+    offline_buffer, finetune_buffer = agent.prepare_buffers(train_data, offline_buffer, finetune_buffer)
     logger = make_logger(config["logger"], run.path)
     identity = {"env": pair.name, "algo": {k: v for k, v in config["algo"].items() if k not in ("lr",)}, "network": config["network"]}
 

@@ -277,9 +277,8 @@ def test_termination_stops_bootstrapping_but_truncation_does_not():
     batch["next", "terminated"] = torch.tensor([[True], [False]] * 3)  # ...but only half terminate
     with torch.no_grad():
         sampled, log_prob = loss._sample_actions(torch.cat([batch["observation"], batch["next", "observation"]]))
-        target_psi, target_q = loss._targets(
-            batch, batch["observation"], batch["action"], batch["next", "observation"], sampled[6:], log_prob[6:]
-        )
+        _, next_psi = loss._successor_features(batch["observation"], batch["action"], batch["next", "observation"], sampled[6:])
+        target_psi, target_q = loss._targets(batch, batch["observation"], next_psi, log_prob[6:])
     terminated = batch["next", "terminated"].squeeze(-1)
     assert (target_q[:, terminated] == 0).all()
     assert (target_q[:, ~terminated] != 0).all()

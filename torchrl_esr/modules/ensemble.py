@@ -13,7 +13,19 @@ from collections.abc import Sequence
 
 import torch
 import torch.nn.functional as F
+from tensordict import TensorDictBase
 from torch import nn
+
+
+def _own_or_given(module: nn.Module, params: TensorDictBase | None, *names: str) -> list[torch.Tensor | None]:
+    """The module's own tensors, or the ones of the same names in ``params``.
+
+    Passing parameters explicitly (targets, detached copies) is a plain function call:
+    no module state is swapped, so it costs nothing and compiles without graph breaks.
+    """
+    if params is None:
+        return [getattr(module, name) for name in names]
+    return [params.get(name, None) for name in names]
 
 
 class EnsembleLinear(nn.Module):
@@ -45,16 +57,17 @@ class EnsembleLinear(nn.Module):
         if self.bias is not None:
             nn.init.uniform_(self.bias, -bound, bound)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
+        weight, bias = _own_or_given(self, params, "weight", "bias")
         x = x.expand(self.num_members, *x.shape[1:])  # [n, N, in] (a view when shared)
-        if self.bias is None:
-            return torch.bmm(x, self.weight)  # [n, N, out]
-        return torch.baddbmm(self.bias, x, self.weight)  # [n, N, out]
+        if bias is None:
+            return torch.bmm(x, weight)  # [n, N, out]
+        return torch.baddbmm(bias, x, weight)  # [n, N, out]
 
-    def forward_member(self, x: torch.Tensor, k: int) -> torch.Tensor:
+    def forward_member(self, x: torch.Tensor, k: int, params: TensorDictBase | None = None) -> torch.Tensor:
         """Member ``k`` alone: ``[N, in] -> [N, out]``."""
-        bias = None if self.bias is None else self.bias[k, 0]
-        return F.linear(x, self.weight[k].T, bias)
+        weight, bias = _own_or_given(self, params, "weight", "bias")
+        return F.linear(x, weight[k].T, None if bias is None else bias[k, 0])
 
     def extra_repr(self) -> str:
         return f"num_members={self.num_members}, in_features={self.in_features}, out_features={self.out_features}, bias={self.bias is not None}"
@@ -70,12 +83,13 @@ class EnsembleLayerNorm(nn.Module):
         self.weight = nn.Parameter(torch.ones(num_members, 1, features))
         self.bias = nn.Parameter(torch.zeros(num_members, 1, features))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        # x: [n, N, features]
-        return F.layer_norm(x, (self.features,), eps=self.eps) * self.weight + self.bias
+    def forward(self, x: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
+        weight, bias = _own_or_given(self, params, "weight", "bias")
+        return torch.addcmul(bias, F.layer_norm(x, (self.features,), eps=self.eps), weight)  # [n, N, features]
 
-    def forward_member(self, x: torch.Tensor, k: int) -> torch.Tensor:
-        return F.layer_norm(x, (self.features,), self.weight[k, 0], self.bias[k, 0], self.eps)
+    def forward_member(self, x: torch.Tensor, k: int, params: TensorDictBase | None = None) -> torch.Tensor:
+        weight, bias = _own_or_given(self, params, "weight", "bias")
+        return F.layer_norm(x, (self.features,), weight[k, 0], bias[k, 0], self.eps)
 
 
 class EnsembleMLP(nn.Module):
@@ -93,6 +107,8 @@ class EnsembleMLP(nn.Module):
             ``False`` loops over members (same numbers, slower).
 
     Input ``[m, *batch, in]`` with ``m in {1, n}`` (1: shared input); output ``[n, *batch, out]``.
+    ``forward(x, params)`` evaluates other parameters of the same structure
+    (``TensorDict.from_module(mlp)``: target or detached copies) without touching the module.
     """
 
     def __init__(
@@ -122,7 +138,7 @@ class EnsembleMLP(nn.Module):
         self.activation = activation()
         self.out = EnsembleLinear(num_members, widths[-1], out_features, bias=bias_out)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
         if x.shape[0] not in (1, self.num_members):
             raise ValueError(
                 f"EnsembleMLP with {self.num_members} members got an input whose leading (member) "
@@ -130,25 +146,29 @@ class EnsembleMLP(nn.Module):
             )
         batch = x.shape[1:-1]
         x = x.reshape(x.shape[0], -1, x.shape[-1])  # [m, N, in]
-        y = self._forward_vectorized(x) if self.vectorized else self._forward_loop(x)
+        y = self._forward_vectorized(x, params) if self.vectorized else self._forward_loop(x, params)
         return y.reshape(self.num_members, *batch, self.out_features)  # [n, *batch, out]
 
-    def _forward_vectorized(self, x: torch.Tensor) -> torch.Tensor:
+    def _forward_vectorized(self, x: torch.Tensor, params: TensorDictBase | None) -> torch.Tensor:
         for i, layer in enumerate(self.hidden):
-            x = layer(x)  # [n, N, width]
+            x = layer(x, _sub(params, "hidden", i))  # [n, N, width]
             if self.norms is not None:
-                x = self.norms[i](x)
+                x = self.norms[i](x, _sub(params, "norms", i))
             x = self.activation(x)
-        return self.out(x)  # [n, N, out]
+        return self.out(x, _sub(params, "out"))  # [n, N, out]
 
-    def _forward_loop(self, x: torch.Tensor) -> torch.Tensor:
+    def _forward_loop(self, x: torch.Tensor, params: TensorDictBase | None) -> torch.Tensor:
         members = []
         for k in range(self.num_members):
             h = x[k if x.shape[0] > 1 else 0]  # [N, in]
             for i, layer in enumerate(self.hidden):
-                h = layer.forward_member(h, k)
+                h = layer.forward_member(h, k, _sub(params, "hidden", i))
                 if self.norms is not None:
-                    h = self.norms[i].forward_member(h, k)
+                    h = self.norms[i].forward_member(h, k, _sub(params, "norms", i))
                 h = self.activation(h)
-            members.append(self.out.forward_member(h, k))
+            members.append(self.out.forward_member(h, k, _sub(params, "out")))
         return torch.stack(members)  # [n, N, out]
+
+
+def _sub(params: TensorDictBase | None, *key) -> TensorDictBase | None:
+    return None if params is None else params.get(tuple(str(k) for k in key))

@@ -66,9 +66,14 @@ class SuccessorFeatureEnsemble(TensorDictModuleBase):
     def vectorized(self, value: bool) -> None:
         self.net.vectorized = value
 
-    def features(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """psi_k(s, a) for every member: ``[*B, o], [*B, a] -> [n, *B, feature_dim]``."""
-        return self.net(torch.cat([observation, action], -1).unsqueeze(0))
+    def features(self, observation: torch.Tensor, action: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
+        """psi_k(s, a) for every member: ``[*B, o], [*B, a] -> [n, *B, feature_dim]``.
+
+        ``params``: other parameters of this module's structure (``TensorDict.from_module``),
+        e.g. the target network's; ``None`` uses the module's own.
+        """
+        net_params = None if params is None else params.get("net")
+        return self.net(torch.cat([observation, action], -1).unsqueeze(0), net_params)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         observation, action = (tensordict.get(key) for key in self.in_keys)
@@ -120,9 +125,9 @@ class QHeadEnsemble(TensorDictModuleBase):
     def vectorized(self, value: bool) -> None:
         self.net.vectorized = value
 
-    def values(self, successor_features: torch.Tensor) -> torch.Tensor:
-        """Q_k(psi_k): ``[m, *B, d] -> [n, *B, 1]``."""
-        return self.net(successor_features)
+    def values(self, successor_features: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
+        """Q_k(psi_k): ``[m, *B, d] -> [n, *B, 1]``; ``params`` as in :meth:`SuccessorFeatureEnsemble.features`."""
+        return self.net(successor_features, None if params is None else params.get("net"))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         q = self.values(tensordict.get(self.in_keys[0]))  # [n, *B, 1]

@@ -291,17 +291,15 @@ class ESRLoss(LossModule):
         return self.qvalue_network_params.detach()
 
     def _psi(self, params: TensorDictBase, observation: Tensor, action: Tensor) -> Tensor:
-        with params.to_module(self.sf_network):
-            return self.sf_network.features(observation, action)  # [m, B, d]
+        return self.sf_network.features(observation, action, params)  # [m, B, d]
 
     def _q(self, params: TensorDictBase, psi: Tensor) -> Tensor:
-        with params.to_module(self.qvalue_network):
-            return self.qvalue_network.values(psi)  # [n, B, 1]
+        return self.qvalue_network.values(psi, params)  # [n, B, 1]
 
     def _sample_actions(self, observation: Tensor) -> tuple[Tensor, Tensor]:
         actor_input = TensorDict({self.actor_network.in_keys[0]: observation}, observation.shape[:-1])
-        with set_exploration_type(ExplorationType.RANDOM), self.actor_network_params.to_module(self.actor_network):
-            dist = self.actor_network.get_dist(actor_input)
+        with set_exploration_type(ExplorationType.RANDOM):
+            dist = self.actor_network.get_dist(actor_input)  # the module holds the live parameters
         action, log_prob = rsample_and_log_prob(dist)
         return action, log_prob  # [2B, A], [2B]
 
@@ -317,8 +315,9 @@ class ESRLoss(LossModule):
         action_pi, next_action = sampled.chunk(2)  # [B, A] each
         log_prob_pi, next_log_prob = log_prob.chunk(2)  # [B] each
 
-        target_psi, target_q = self._targets(tensordict, observation, action, next_observation, next_action, next_log_prob)
-        psi = self._psi(self.sf_network_params, observation, action)  # [m, B, d]
+        psi, next_psi = self._successor_features(observation, action, next_observation, next_action)
+        phi = self.feature(observation, action, next_observation)  # [B, d]
+        target_psi, target_q = self._targets(tensordict, phi, next_psi, next_log_prob)
         q = self._q(self.qvalue_network_params, psi if self.sr_grad_from_q else psi.detach())  # [n, B, 1]
 
         sr_sq_error = (psi - target_psi).pow(2).sum(-1)  # [m, B]
@@ -345,19 +344,30 @@ class ESRLoss(LossModule):
         )
         return TensorDict(out, batch_size=[])
 
-    def _targets(
-        self,
-        tensordict: TensorDictBase,
-        observation: Tensor,
-        action: Tensor,
-        next_observation: Tensor,
-        next_action: Tensor,
-        next_log_prob: Tensor,
+    def _successor_features(
+        self, observation: Tensor, action: Tensor, next_observation: Tensor, next_action: Tensor
     ) -> tuple[Tensor, Tensor]:
-        """TD targets ``y_psi [m, B, d]`` and ``y_q [n, B, 1]``, without gradients."""
+        """psi(s, a) (online) and psi_bar(s', a') (target, no gradient), both ``[m, B, d]``.
+
+        With psi frozen both come from the same parameters and need no gradient, so they
+        are one call on the stacked inputs.
+        """
+        if self.sr_frozen:
+            with torch.no_grad():
+                both = self._psi(
+                    self.sf_network_params, torch.cat([observation, next_observation]), torch.cat([action, next_action])
+                )  # [m, 2B, d]
+            return both.chunk(2, dim=1)
+        psi = self._psi(self.sf_network_params, observation, action)  # [m, B, d]
         with torch.no_grad():
-            sf_params = self.sf_network_params if self.sr_frozen else self.target_sf_network_params
-            next_psi = self._psi(sf_params, next_observation, next_action)  # [m, B, d]
+            next_psi = self._psi(self.target_sf_network_params, next_observation, next_action)  # [m, B, d]
+        return psi, next_psi
+
+    def _targets(
+        self, tensordict: TensorDictBase, phi: Tensor, next_psi: Tensor, next_log_prob: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """TD targets ``y_psi [m, B, d]`` and ``y_q [n, B, 1]`` from psi_bar(s', a'), without gradients."""
+        with torch.no_grad():
             next_q = self._q(self.target_qvalue_network_params, next_psi)  # [n, B, 1]
             if self.target == "min":
                 next_q = next_q.min(0, keepdim=True).values.expand_as(next_q)  # [n, B, 1]
@@ -369,7 +379,6 @@ class ESRLoss(LossModule):
                 step.expand(next_q.shape[0], *step.batch_size), next_value=next_q
             )  # [n, B, 1]
             not_terminated = (~tensordict.get(("next", self.tensor_keys.terminated))).to(next_psi.dtype)  # [B, 1]
-            phi = self.feature(observation, action, next_observation)  # [B, d]
             target_psi = phi + self.value_estimator.gamma * not_terminated * next_psi  # [m, B, d]
         return target_psi, target_q
 

@@ -30,6 +30,8 @@ class Agent(Protocol):
 
     def start_finetuning(self) -> None: ...
 
+    def prepare_buffers(self, offline_data, offline_buffer, finetune_buffer) -> tuple: ...
+
     def state_modules(self) -> dict[str, nn.Module]: ...
 
     def state_optimizers(self) -> dict[str, torch.optim.Optimizer]: ...
@@ -82,6 +84,15 @@ class LossAgent:
     def start_finetuning(self) -> None:
         """Default switch: keep training everything with a fresh optimiser."""
         self.optimizer = torch.optim.Adam(trainable_parameters(self.loss), lr=self.lr)
+
+    def prepare_buffers(self, offline_data, offline_buffer, finetune_buffer) -> tuple:
+        """The (offline, fine-tuning) buffers this agent samples from; default: the recipe's, unchanged.
+
+        A method whose batches need more than the stored transitions (Cal-QL's Monte-Carlo
+        returns, Off2On's prioritised balanced replay) wraps them here; ``offline_data`` is
+        the normalised :class:`~torchrl_esr.data.OfflineDataset` both were built from.
+        """
+        return offline_buffer, finetune_buffer
 
     def state_modules(self) -> dict[str, nn.Module]:
         return {"loss": self.loss}

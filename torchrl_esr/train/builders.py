@@ -123,12 +123,14 @@ def env_factory(
 
 
 def evaluator(make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
-    """``agent -> metrics`` on fresh eval envs seeded ``seed, seed + 1, ...`` per call."""
-    calls = {"count": 0}
+    """``(agent, step) -> metrics`` on a fresh eval env seeded ``seed + step``.
 
-    def run(agent: Agent) -> dict[str, float]:
-        env = make_eval_env(seed + calls["count"])
-        calls["count"] += 1
+    Seeding from the step (not from a call count) gives a resumed run the same
+    evaluation episodes as an uninterrupted one.
+    """
+
+    def run(agent: Agent, step: int) -> dict[str, float]:
+        env = make_eval_env(seed + step)
         try:
             return evaluate(env, agent.policy, episodes, max_steps)
         finally:

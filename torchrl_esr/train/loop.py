@@ -20,7 +20,7 @@ from torchrl.record.loggers import Logger
 
 from torchrl_esr.train.agent import Agent, as_metrics
 
-Evaluate = Callable[[Agent], dict[str, float]]
+Evaluate = Callable[[Agent, int], dict[str, float]]  # (agent, step) -> metrics
 Checkpoint = Callable[[], None]
 
 
@@ -89,7 +89,7 @@ def pretrain(
             _log(logger, "offline", metrics, step)
             bar.set_postfix(_postfix(metrics, last_eval), refresh=False)
         if step % eval_every == 0 or step == steps:
-            last_eval = evaluate(agent)
+            last_eval = evaluate(agent, step)
             progress.offline_evals.append([step, last_eval])
             _log(logger, "offline", {f"eval_{k}": v for k, v in last_eval.items()}, step)
         bar.update(1)
@@ -162,7 +162,7 @@ def finetune(
                 _log(logger, "online", metrics, progress.online_frames)
             frames_done = progress.online_frames
             if frames_done % eval_every == 0 or frames_done == frames:
-                last_eval = evaluate(agent)
+                last_eval = evaluate(agent, frames_done)
                 progress.online_evals.append([frames_done, last_eval])
                 _log(logger, "online", {f"eval_{k}": v for k, v in last_eval.items()}, frames_done)
             bar.update(transitions.numel())

@@ -1,0 +1,259 @@
+"""The real command, ``python recipes/esr_o2o.py ...``, run as a subprocess on generated data."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from torchrl_esr.data import DatasetError, make_transitions, write_dataset
+from torchrl_esr.envs import make_env
+from torchrl_esr.report import read_scalars
+from torchrl_esr.train.builders import ConfigError, check_config, offline_dataset
+from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG_DIR = str(REPO / "recipes" / "config")
+TINY = [
+    "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
+    "pretrain.steps=40", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
+    "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames_per_batch=250", "finetune.segment_episodes=1",
+    "eval.episodes=1", "progress=false", "threads=1",
+]
+
+
+def random_rollouts(family: str, task: str, episodes: int, seed: int = 0):
+    """Uniform-random episodes of ``family``/``task`` as one TED TensorDict (physics for DMC)."""
+    with_physics = family in ("walker", "quadruped", "jaco", "reacher")
+    env = make_env(family, task, seed=seed, with_physics=with_physics)
+    runs = []
+    for episode in range(episodes):
+        rollout = env.rollout(10_000, break_when_any_done=True)
+        rollout["episode"] = torch.full(rollout.batch_size, episode)
+        runs.append(rollout)
+    env.close()
+    data = torch.cat(runs)
+    fields = dict(
+        observation=data["observation"], action=data["action"], reward=data["next", "reward"],
+        next_observation=data["next", "observation"], terminated=data["next", "terminated"],
+        truncated=data["next", "truncated"], episode=data["episode"],
+    )
+    if with_physics:
+        fields.update(physics=data["physics"], next_physics=data["next", "physics"])
+    return make_transitions(**fields)
+
+
+@pytest.fixture(scope="module")
+def minari_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("minari")
+    write_dataset("esr/reacher-top_left/medium-replay-v0", random_rollouts("reacher", "top_left", 2), root=root)
+    return root
+
+
+def run_recipe(*overrides, timeout=300, check=True):
+    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
+    result = subprocess.run(
+        [sys.executable, "recipes/esr_o2o.py", *overrides], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout
+    )
+    if check:
+        assert result.returncode == 0, result.stderr[-4000:]
+    return result
+
+
+def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_path):
+    run_dir = tmp_path / "run"
+    run_recipe("env=reacher", f"dataset.root={minari_root}", f"run_dir={run_dir}", "finetune.frames=2000", "finetune.eval_every=1000", *TINY)
+
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["env"] == "reacher" and summary["algo"] == "esr" and summary["seed"] == 0
+    assert summary["offline"]["task"] == "top_left" and summary["online"]["task"] == "bottom_left"
+    assert summary["offline"]["gradient_steps"] == 40 and summary["online"]["frames"] == 2000
+    assert [step for step, _ in summary["offline"]["evals"]] == [20, 40]
+    assert [frames for frames, _ in summary["online"]["evals"]] == [1000, 2000]
+    assert 0 <= summary["online"]["score"]["return"] <= 1000  # reacher rewards are in [0, 1] per step
+    assert summary["offline"]["steps_per_second"] > 0 and summary["online"]["frames_per_second"] > 0
+    assert summary["dataset"]["transitions"] == 2000
+
+    scalars = read_scalars(run_dir / "logs")
+    np.testing.assert_array_equal(scalars["offline/eval_return"][:, 0], [20, 40])
+    np.testing.assert_array_equal(scalars["online/eval_return"][:, 0], [1000, 2000])
+    assert {"offline/loss_sr", "offline/loss_qvalue", "online/loss_qvalue"} <= set(scalars)
+    assert "online/loss_sr" not in scalars  # psi is frozen online
+    np.testing.assert_allclose(scalars["online/eval_return"][-1, 1], summary["online"]["score"]["return"], rtol=1e-6)
+
+    progress = read_progress(latest_checkpoint(run_dir))
+    assert progress["phase"] == "done" and progress["online_frames"] == 2000
+    pretrained = torch.load(run_dir / "pretrained.pt", weights_only=False)
+    assert pretrained["identity"]["env"] == "reacher"
+    assert (run_dir / "learning_curve.png").stat().st_size > 10_000
+    assert (run_dir / "config.yaml").exists()
+
+
+def test_pretrained_skips_the_offline_phase(minari_root, tmp_path):
+    first = tmp_path / "first"
+    run_recipe("env=reacher", f"dataset.root={minari_root}", f"run_dir={first}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY)
+    second = tmp_path / "second"
+    run_recipe(
+        "env=reacher", f"dataset.root={minari_root}", f"run_dir={second}", f"pretrained={first / 'pretrained.pt'}",
+        "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
+    )
+    summary = json.loads((second / "summary.json").read_text())
+    assert summary["offline"]["gradient_steps"] == 0 and summary["offline"]["evals"] == []
+    assert summary["online"]["frames"] == 1000
+    # the same pre-trained agent and seed give the same fine-tuning
+    first_summary = json.loads((first / "summary.json").read_text())
+    assert summary["online"]["evals"] == first_summary["online"]["evals"]
+
+
+def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
+    common = [
+        "env=reacher", f"dataset.root={minari_root}", "finetune.frames=3000", "finetune.eval_every=1000", *TINY,
+        "pretrain.steps=600", "pretrain.checkpoint_every=100", "pretrain.eval_every=300",
+    ]
+    straight = tmp_path / "straight"
+    run_recipe(*common, f"run_dir={straight}")
+
+    killed = tmp_path / "killed"
+    phases = []
+    for condition in (lambda p: p["offline_step"] >= 100, lambda p: p["online_frames"] >= 1000):
+        resume = ["resume=true"] if phases else []
+        process = subprocess.Popen(
+            [sys.executable, "recipes/esr_o2o.py", *common, f"run_dir={killed}", *resume],
+            cwd=REPO, env={**os.environ, "MUJOCO_GL": "disable"}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+        deadline = time.time() + 240
+        while time.time() < deadline:
+            last = latest_checkpoint(killed)
+            if last is not None and condition(read_progress(last)):
+                break
+            assert process.poll() is None, "the run ended before it could be killed"
+            time.sleep(0.05)
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+        phases.append(read_progress(latest_checkpoint(killed))["phase"])
+    run_recipe(*common, f"run_dir={killed}", "resume=true")
+
+    assert phases[1] in ("online", "done")
+    a = json.loads((straight / "summary.json").read_text())
+    b = json.loads((killed / "summary.json").read_text())
+    assert a["offline"]["evals"] == b["offline"]["evals"]
+    assert a["online"]["evals"] == b["online"]["evals"]
+    scalars_a, scalars_b = read_scalars(straight / "logs"), read_scalars(killed / "logs")
+    for name in ("offline/loss_qvalue", "offline/loss_sr", "online/loss_qvalue", "online/loss_actor"):
+        np.testing.assert_array_equal(scalars_a[name], scalars_b[name], err_msg=name)
+
+
+def test_metaworld_pair_on_generated_data(tmp_path):
+    pytest.importorskip("metaworld")
+    root = tmp_path / "minari"
+    write_dataset("esr/metaworld-drawer-close/scripted-v0", random_rollouts("metaworld", "drawer-close", 1), root=root)
+    run_dir = tmp_path / "run"
+    run_recipe(
+        "env=metaworld_drawer", "dataset.level=scripted", f"dataset.root={root}", f"run_dir={run_dir}",
+        "finetune.frames=500", "finetune.eval_every=500", *TINY,
+    )
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["online"]["task"] == "drawer-open" and summary["online"]["frames"] == 500
+    final = summary["online"]["score"]
+    assert set(final) >= {"return", "success", "score"} and final["success"] in (0.0, 1.0)
+
+
+def write_d4rl_antmaze(path: Path, steps: int = 700):
+    data = random_rollouts("antmaze", "umaze", 1)
+    with h5py.File(path, "w") as f:
+        f["observations"] = data["observation"].numpy()
+        f["actions"] = data["action"].numpy()
+        f["rewards"] = data["next", "reward"].squeeze(-1).numpy()
+        f["terminals"] = np.zeros(len(data), dtype=bool)
+        timeouts = np.zeros(len(data), dtype=bool)
+        timeouts[-1] = True
+        f["timeouts"] = timeouts
+
+
+def test_antmaze_pair_on_a_generated_d4rl_file(tmp_path):
+    pytest.importorskip("gymnasium_robotics")
+    hdf5 = tmp_path / "antmaze-umaze-v2.hdf5"
+    write_d4rl_antmaze(hdf5)
+    run_dir = tmp_path / "run"
+    run_recipe(
+        "env=antmaze_umaze", "dataset=d4rl", f"dataset.source={hdf5}", f"run_dir={run_dir}",
+        "finetune.frames=700", "finetune.eval_every=700", *TINY, "finetune.frames_per_batch=350",
+    )
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["finetune_data"] == "auto"  # resolved to symmetric: same task online
+    assert summary["online"]["task"] == "umaze" and summary["online"]["frames"] == 700
+    assert summary["online"]["score"]["score"] in (0.0, 100.0)
+    config = (run_dir / "config.yaml").read_text()
+    assert "backup_entropy: false" in config and "reward_shift: -1.0" in config
+
+
+# ------------------------------------------------------------------ bad configs
+def composed(*overrides):
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose(config_name="esr_o2o", overrides=list(overrides))
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(cfg, resolve=True) if "hydra" not in cfg else OmegaConf.to_container(cfg)
+
+
+def test_unknown_env_is_a_clear_command_line_error(tmp_path):
+    result = run_recipe("env=quadrupedd", f"run_dir={tmp_path / 'x'}", check=False)
+    assert result.returncode != 0
+    assert "quadrupedd" in result.stderr and "Available options" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("network.num_members=0", "num_members must be >= 1"),
+        ("algo.gamma=1.5", "gamma must be in \\(0, 1\\]"),
+        ("algo.gamma=0", "gamma must be in \\(0, 1\\]"),
+        ("finetune.frames_per_batch=300", "must divide the segment"),
+        ("finetune.data=relabeled", None),
+    ],
+)
+def test_invalid_settings_stop_at_start_up(override, message):
+    config = composed(override)
+    if message is None:  # relabelling is fine for the DMC reacher pair
+        assert check_config(config).name == "reacher"
+        return
+    with pytest.raises(ConfigError, match=message):
+        check_config(config)
+
+
+def test_relabeling_needs_physics():
+    with pytest.raises(ConfigError, match="relabeled needs DMC physics"):
+        check_config(composed("env=metaworld_drawer", "finetune.data=relabeled"))
+
+
+def test_missing_dataset_names_the_command_that_makes_it(tmp_path):
+    config = composed(f"dataset.root={tmp_path}", "dataset.collect_if_missing=false")
+    with pytest.raises(DatasetError, match="python recipes/collect_dataset.py env=reacher"):
+        offline_dataset(config["dataset"], check_config(config), seed=0)
+    assert not any(tmp_path.iterdir())  # nothing was written
+
+
+def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
+    pytest.importorskip("metaworld")
+    write_dataset("esr/other/data-v0", random_rollouts("metaworld", "drawer-close", 1), root=tmp_path)
+    config = composed(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
+    with pytest.raises(DatasetError, match="39.*6|6.*39"):
+        offline_dataset(config["dataset"], check_config(config), seed=0)
+
+
+def test_a_new_run_never_overwrites_an_old_one(minari_root, tmp_path):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "config.yaml").write_text("seed: 1\n")
+    result = run_recipe("env=reacher", f"dataset.root={minari_root}", f"run_dir={run_dir}", *TINY, check=False)
+    assert result.returncode != 0 and "already holds a run" in result.stderr
+    assert (run_dir / "config.yaml").read_text() == "seed: 1\n"
+    result = run_recipe("env=reacher", f"run_dir={tmp_path / 'empty'}", "resume=true", *TINY, check=False)
+    assert result.returncode != 0 and "holds no run" in result.stderr

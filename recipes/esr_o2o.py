@@ -9,12 +9,9 @@
 Writes to ``run_dir``: config.yaml, logs/ (CSV metrics), checkpoints/, pretrained.pt,
 learning_curve.png and summary.json.
 """
-import random
 import time
 
 import hydra
-import numpy as np
-import torch
 from omegaconf import DictConfig, OmegaConf
 
 from torchrl_esr.data import make_finetune_buffer, make_offline_buffer, make_online_buffer
@@ -28,6 +25,7 @@ from torchrl_esr.train.builders import (
     normalized,
     offline_dataset,
     resolve_finetune_data,
+    seed_everything,
     set_threads,
 )
 from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
@@ -42,9 +40,7 @@ def main(cfg: DictConfig) -> None:
     pair = check_config(config)
     run = RunDirectory(cfg.run_dir, config, resume=cfg.resume)
     set_threads(cfg.threads)
-    random.seed(cfg.seed)
-    np.random.seed(cfg.seed)
-    torch.manual_seed(cfg.seed)
+    seed_everything(cfg.seed)
     started = time.perf_counter()
 
     # Data of M_i, normalised by its own statistics; envs see the same normalisation.
@@ -101,6 +97,7 @@ def main(cfg: DictConfig) -> None:
     if progress.phase == "online":
         if progress.online_frames == 0:
             agent.start_finetuning()
+            seed_everything(cfg.seed + 1)  # fine-tuning from pretrained.pt repeats this run's exactly
         finetune(
             agent, online_train_env, finetune_buffer, progress,
             frames=cfg.finetune.frames, segment_frames=cfg.finetune.segment_episodes * pair.episode_length,

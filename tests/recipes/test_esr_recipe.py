@@ -140,7 +140,7 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
         phases.append(read_progress(latest_checkpoint(killed))["phase"])
     run_recipe(*common, f"run_dir={killed}", "resume=true")
 
-    assert phases[1] in ("online", "done")
+    assert phases[0] == "offline" and phases[1] in ("online", "done")  # one kill in each phase
     a = json.loads((straight / "summary.json").read_text())
     b = json.loads((killed / "summary.json").read_text())
     assert a["offline"]["evals"] == b["offline"]["evals"]

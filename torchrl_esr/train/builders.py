@@ -6,9 +6,11 @@ to bottom as the experiment.
 from __future__ import annotations
 
 import dataclasses
+import random
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+import numpy as np
 import torch
 from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardScaling, RewardSum, TransformedEnv
 from torchrl.record.loggers import get_logger
@@ -185,7 +187,15 @@ def make_logger(logger_cfg: Mapping, run_dir: Path):
     return get_logger(logger_cfg["backend"], logger_name=str(run_dir / "logs"), experiment_name="metrics", **logger_cfg.get("kwargs", {}))
 
 
+def seed_everything(seed: int) -> None:
+    """Seed Python's, NumPy's and torch's global generators."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
 def set_threads(threads: int | None) -> None:
     """Use ``threads`` intra-op threads (``None``: PyTorch's default)."""
     if threads:
         torch.set_num_threads(threads)
+import torchrl_esr.train.baselines  # noqa: E402,F401  (registers the baselines in AGENTS)

@@ -2,10 +2,16 @@
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import LossModule, SoftUpdate
 
 from torchrl_esr.train.agent import LossAgent, trainable_parameters
+
+
+def target_entropy(value, action_dim: int) -> float | str:
+    """The config's ``target_entropy``: ``auto_half`` = -|A|/2 (RLPD, ESR), ``auto`` = TorchRL's -|A|, or a number."""
+    return -action_dim / 2 if value == "auto_half" else value
 
 
 class BaselineAgent(LossAgent):
@@ -13,7 +19,19 @@ class BaselineAgent(LossAgent):
 
     ``replace_loss`` is the switch of methods whose online objective is not their offline
     one (PEX, PROTO, Off2On): the new loss gets its own target updater and a fresh Adam.
+    ``ignored_losses`` names ``loss_*`` outputs that are reported but not trained (CQLLoss's
+    ``loss_actor_bc``, TorchRL's optional behaviour-cloning warm-up).
     """
+
+    ignored_losses: tuple[str, ...] = ()
+
+    def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
+        metrics = self.loss(batch)
+        total = sum(value for key, value in metrics.items() if key.startswith("loss_") and key not in self.ignored_losses)
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.optimizer.step()
+        return metrics.detach()
 
     def replace_loss(self, loss: LossModule, policy: TensorDictModuleBase, *, tau: float) -> None:
         """Train ``loss`` from now on and act with ``policy``."""

@@ -17,8 +17,8 @@ from torchrl.data import ImmutableDatasetWriter, TensorDictReplayBuffer, TensorS
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 from torchrl_esr.objectives.calql import CalQLLoss, discounted_returns_to_go
-from torchrl_esr.train.agent import Agent, LossAgent
-from torchrl_esr.train.baselines.offline import make_cql_loss
+from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.baselines.offline import CQLAgent, make_cql_loss
 
 MC_RETURN = "mc_return"
 
@@ -69,7 +69,7 @@ class CalQLFinetuneBuffer:
         return len(self.online_buffer) + (len(self.offline) if self.offline_fraction > 0 else 0)
 
 
-class CalQLAgent(LossAgent):
+class CalQLAgent(CQLAgent):
     """Cal-QL: :class:`CalQLLoss` trained on batches that carry ``mc_return`` in both phases."""
 
     name = "calql"

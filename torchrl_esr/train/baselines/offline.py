@@ -15,6 +15,7 @@ from torchrl.objectives import CQLLoss, IQLLoss, SoftUpdate, TD3BCLoss
 from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.objectives.awac import AWACLoss
 from torchrl_esr.train.agent import Agent, LossAgent, trainable_parameters
+from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
 from torchrl_esr.train.baselines.networks import make_critics, make_deterministic_actor, make_value, with_gaussian_noise
 
 
@@ -40,7 +41,7 @@ def _iql_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *
 
 
 def make_cql_loss(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, loss_class=CQLLoss) -> CQLLoss:
-    """CQL (or Cal-QL) on a fresh actor and twin critics; the BC warm-up term is not trained."""
+    """CQL (or Cal-QL) on a fresh actor and twin critics, its value estimator made."""
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = loss_class(
         make_actor(obs_dim, action_spec, network["actor_cells"]),
@@ -50,17 +51,24 @@ def make_cql_loss(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int
         num_random=algo["num_random"],
         temperature=algo["cql_temperature"],
         deterministic_backup=not algo["backup_entropy"],
-        target_entropy=algo["target_entropy"],
+        target_entropy=target_entropy(algo["target_entropy"], action_dim),
         with_lagrange=False,
     )
     loss.make_value_estimator(gamma=algo["gamma"])
-    # CQLLoss also returns loss_actor_bc (TorchRL's BC warm-up); the agent sums every loss_*.
-    return loss.select_out_keys(*[key for key in loss.out_keys if key != "loss_actor_bc"])
+    return loss
+
+
+class CQLAgent(BaselineAgent):
+    """CQL: CQLLoss's actor, critic (TD + conservative term) and temperature losses; its
+    ``loss_actor_bc`` (a BC warm-up the recipes do not use) is logged, not trained."""
+
+    name = "cql"
+    ignored_losses = ("loss_actor_bc",)
 
 
 def _cql_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     loss = make_cql_loss(algo, network, obs_dim, action_dim)
-    return LossAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+    return CQLAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
 
 
 def _awac_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
@@ -138,4 +146,4 @@ def _td3bc_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int,
     return TD3BCAgent(loss, policy, lr=algo["lr"], tau=algo["tau"], policy_delay=algo["policy_delay"], compile=compile)
 
 
-__all__ = ["TD3BCAgent", "make_cql_loss", "make_iql_loss"]
+__all__ = ["CQLAgent", "TD3BCAgent", "make_cql_loss", "make_iql_loss"]

@@ -1,0 +1,37 @@
+"""The baselines of ESR_SPEC section 5 as agents of the recipe pipeline, registered in ``AGENTS``.
+
+``algo=iql|cql|td3bc|awac|calql|pex|proto|off2on|rlpd|sac`` (configs in
+``recipes/config/algo/``). Importing this package registers the builders.
+"""
+from torchrl_esr.train.baselines.base import BaselineAgent
+from torchrl_esr.train.baselines.calql import CalQLAgent, CalQLFinetuneBuffer, WithMCReturn, _calql_agent
+from torchrl_esr.train.baselines.offline import CQLAgent, TD3BCAgent, _awac_agent, _cql_agent, _iql_agent, _td3bc_agent
+from torchrl_esr.train.baselines.online import FromScratchAgent, _rlpd_agent, _sac_agent
+from torchrl_esr.train.baselines.switching import PEXAgent, PROTOAgent, _pex_agent, _proto_agent
+from torchrl_esr.train.builders import AGENTS
+
+BUILDERS = {
+    "iql": _iql_agent,
+    "cql": _cql_agent,
+    "td3bc": _td3bc_agent,
+    "awac": _awac_agent,
+    "calql": _calql_agent,
+    "pex": _pex_agent,
+    "proto": _proto_agent,
+    "rlpd": _rlpd_agent,
+    "sac": _sac_agent,
+}
+AGENTS.update(BUILDERS)
+
+__all__ = [
+    "BUILDERS",
+    "BaselineAgent",
+    "CQLAgent",
+    "CalQLAgent",
+    "CalQLFinetuneBuffer",
+    "FromScratchAgent",
+    "PEXAgent",
+    "PROTOAgent",
+    "TD3BCAgent",
+    "WithMCReturn",
+]

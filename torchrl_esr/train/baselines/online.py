@@ -1,0 +1,61 @@
+"""Methods without offline pre-training: SAC from scratch on M_j and RLPD.
+
+Both set ``pretrains = False``, so the recipe skips the offline phase. SAC learns from
+online transitions only; RLPD samples 50/50 from the offline data and the online buffer
+(``finetune_data: symmetric`` in ``algo/rlpd.yaml``).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from torchrl.objectives import REDQLoss, SACLoss
+
+from torchrl_esr.modules import make_actor, specs_from_dims
+from torchrl_esr.train.agent import Agent, LossAgent
+from torchrl_esr.train.baselines.base import target_entropy
+from torchrl_esr.train.baselines.networks import make_critics
+
+# RLPD tunes alpha without bounds; REDQLoss clamps log-alpha to [min, max] (REDQ's 0.1, 10).
+_UNBOUNDED_ALPHA = {"min_alpha": 1e-8, "max_alpha": 1e8}
+
+
+class FromScratchAgent(LossAgent):
+    """A LossAgent with no offline phase."""
+
+    pretrains = False
+
+
+def _sac_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+    _, action_spec = specs_from_dims(obs_dim, action_dim)
+    loss = SACLoss(
+        make_actor(obs_dim, action_spec, network["actor_cells"]),
+        make_critics(obs_dim, action_dim, network["sf_cells"], 2),
+        num_qvalue_nets=2,
+        loss_function="l2",
+        alpha_init=algo["alpha_init"],
+        target_entropy=target_entropy(algo["target_entropy"], action_dim),
+    )
+    loss.make_value_estimator(gamma=algo["gamma"])
+    return FromScratchAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+
+
+def _rlpd_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+    """RLPD: SAC with ``num_members`` LayerNorm critics, TD target = min of ``subsample`` sampled
+    target critics, actor on the mean of all critics (TorchRL's REDQLoss does exactly this)."""
+    _, action_spec = specs_from_dims(obs_dim, action_dim)
+    loss = REDQLoss(
+        make_actor(obs_dim, action_spec, network["actor_cells"]),
+        make_critics(obs_dim, action_dim, network["sf_cells"], algo["num_members"], layer_norm=True),
+        num_qvalue_nets=algo["num_members"],
+        sub_sample_len=algo["subsample"],
+        loss_function="l2",
+        alpha_init=algo["alpha_init"],
+        target_entropy=target_entropy(algo["target_entropy"], action_dim),
+        **_UNBOUNDED_ALPHA,
+    )
+    loss.select_out_keys("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
+    loss.make_value_estimator(gamma=algo["gamma"])
+    return FromScratchAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+
+
+__all__ = ["FromScratchAgent"]

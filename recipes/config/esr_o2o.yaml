@@ -15,9 +15,9 @@ progress: true         # tqdm bars
 run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}
 resume: false          # continue the run in run_dir from its last checkpoint
 pretrained: null       # path to a pretrained.pt: skip offline pre-training
-logger:
-  backend: csv         # csv | tensorboard | wandb
-  kwargs: {}
+logger:                # CSV metrics are always written under run_dir/logs
+  extra: null          # also log to: tensorboard | wandb
+  kwargs: {}           # passed to that logger (e.g. wandb_kwargs)
 
 hydra:
   run:

@@ -28,13 +28,13 @@ TINY = [
     "eval.episodes=1", "progress=false", "threads=1",
 ]
 FAST = ("sac", "iql", "pex")
-ALGOS = ("sac", "iql", "pex", "cql", "td3bc", "awac", "calql", "proto", "rlpd")
-EXTRA = {"sac": ["algo.random_frames=250"], "rlpd": ["algo.num_members=3"]}
+ALGOS = ("sac", "iql", "pex", "cql", "td3bc", "awac", "calql", "proto", "rlpd", "off2on")
+EXTRA = {"sac": ["algo.random_frames=250"], "rlpd": ["algo.num_members=3"], "off2on": ["algo.num_members=2"]}
 PRETRAINS = {algo: algo not in ("sac", "rlpd") for algo in ALGOS}
 # a loss that every method logs in each phase it trains
 OFFLINE_LOSS = {"iql": "loss_value", "pex": "loss_value", "proto": "loss_value", "cql": "loss_cql", "calql": "loss_cql",
-                "td3bc": "loss_actor", "awac": "loss_actor"}
-ONLINE_LOSS = {"proto": "tau_on", "calql": "calql_bound_rate", "sac": "loss_alpha", "rlpd": "loss_alpha"}
+                "td3bc": "loss_actor", "awac": "loss_actor", "off2on": "loss_cql"}
+ONLINE_LOSS = {"proto": "tau_on", "off2on": "loss_density_ratio", "calql": "calql_bound_rate", "sac": "loss_alpha", "rlpd": "loss_alpha"}
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,22 @@ from torchrl_esr.modules.ensemble import EnsembleMLP
 HeadKind = Literal["mlp", "linear"]
 
 
-class SuccessorFeatureEnsemble(TensorDictModuleBase):
+class _Ensemble(TensorDictModuleBase):
+    """Shared by the ensembles below: an :class:`EnsembleMLP` under ``net``."""
+
+    net: EnsembleMLP
+
+    @property
+    def vectorized(self) -> bool:
+        """``True``: all members in one batched call; ``False``: member by member."""
+        return self.net.vectorized
+
+    @vectorized.setter
+    def vectorized(self, value: bool) -> None:
+        self.net.vectorized = value
+
+
+class SuccessorFeatureEnsemble(_Ensemble):
     """``n`` successor-feature networks psi_k(s, a) -> R^{dim phi}, run as one batched call.
 
     Each member is an MLP on concat(observation, action) with LayerNorm after every
@@ -58,14 +73,6 @@ class SuccessorFeatureEnsemble(TensorDictModuleBase):
         self.feature_dim = feature_dim
         self.net = EnsembleMLP(num_members, observation_dim + action_dim, feature_dim, num_cells)
 
-    @property
-    def vectorized(self) -> bool:
-        return self.net.vectorized
-
-    @vectorized.setter
-    def vectorized(self, value: bool) -> None:
-        self.net.vectorized = value
-
     def features(self, observation: torch.Tensor, action: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
         """psi_k(s, a) for every member: ``[*B, o], [*B, a] -> [n, *B, feature_dim]``.
 
@@ -81,7 +88,7 @@ class SuccessorFeatureEnsemble(TensorDictModuleBase):
         return TensorDict({self.out_keys[0]: psi}, batch_size=psi.shape[:-1])
 
 
-class QHeadEnsemble(TensorDictModuleBase):
+class QHeadEnsemble(_Ensemble):
     """``n`` Q heads, head k reading member k's successor features: ``[m, *B, d] -> [n, *B, 1]``.
 
     Args:
@@ -116,14 +123,6 @@ class QHeadEnsemble(TensorDictModuleBase):
         self.head = head
         cells = tuple(num_cells) if head == "mlp" else ()
         self.net = EnsembleMLP(num_members, feature_dim, 1, cells, bias_out=head == "mlp")
-
-    @property
-    def vectorized(self) -> bool:
-        return self.net.vectorized
-
-    @vectorized.setter
-    def vectorized(self, value: bool) -> None:
-        self.net.vectorized = value
 
     def values(self, successor_features: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
         """Q_k(psi_k): ``[m, *B, d] -> [n, *B, 1]``; ``params`` as in :meth:`SuccessorFeatureEnsemble.features`."""

@@ -182,9 +182,26 @@ def _esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *
 AGENTS["esr"] = _esr_agent
 
 
+class FanOutLogger:
+    """Sends every scalar to several TorchRL loggers (CSV plus TensorBoard or W&B)."""
+
+    def __init__(self, loggers: list):
+        self.loggers = loggers
+
+    def log_scalar(self, name: str, value: float, step: int | None = None) -> None:
+        for logger in self.loggers:
+            logger.log_scalar(name, value, step=step)
+
+
 def make_logger(logger_cfg: Mapping, run_dir: Path):
-    """TorchRL logger writing under ``run_dir/logs`` (CSV always works offline)."""
-    return get_logger(logger_cfg["backend"], logger_name=str(run_dir / "logs"), experiment_name="metrics", **logger_cfg.get("kwargs", {}))
+    """TorchRL's CSV logger under ``run_dir/logs`` (plots and summaries read it), plus
+    ``logger.extra`` (``tensorboard`` or ``wandb``) when asked."""
+    log_dir = str(run_dir / "logs")
+    csv = get_logger("csv", logger_name=log_dir, experiment_name="metrics")
+    if not logger_cfg.get("extra"):
+        return csv
+    extra = get_logger(logger_cfg["extra"], logger_name=log_dir, experiment_name="metrics", **logger_cfg.get("kwargs", {}))
+    return FanOutLogger([csv, extra])
 
 
 def seed_everything(seed: int) -> None:

@@ -8,6 +8,8 @@ network:
   actor_cells: [128, 128]
 dataset:
   collect_frames: 30000
+  collect:
+    td3: {hidden: 256, batch_size: 256, init_random_frames: 4000, frames_per_batch: 1000, lr: 3.0e-4}
 pretrain:
   steps: 20000
   batch_size: 256

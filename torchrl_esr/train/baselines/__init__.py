@@ -6,6 +6,7 @@
 from torchrl_esr.train.baselines.base import BaselineAgent
 from torchrl_esr.train.baselines.calql import CalQLAgent, CalQLFinetuneBuffer, WithMCReturn, _calql_agent
 from torchrl_esr.train.baselines.offline import CQLAgent, TD3BCAgent, _awac_agent, _cql_agent, _iql_agent, _td3bc_agent
+from torchrl_esr.train.baselines.off2on import BalancedReplay, Off2OnAgent, _off2on_agent
 from torchrl_esr.train.baselines.online import FromScratchAgent, _rlpd_agent, _sac_agent
 from torchrl_esr.train.baselines.switching import PEXAgent, PROTOAgent, _pex_agent, _proto_agent
 from torchrl_esr.train.builders import AGENTS
@@ -18,6 +19,7 @@ BUILDERS = {
     "calql": _calql_agent,
     "pex": _pex_agent,
     "proto": _proto_agent,
+    "off2on": _off2on_agent,
     "rlpd": _rlpd_agent,
     "sac": _sac_agent,
 }
@@ -25,11 +27,13 @@ AGENTS.update(BUILDERS)
 
 __all__ = [
     "BUILDERS",
+    "BalancedReplay",
     "BaselineAgent",
     "CQLAgent",
     "CalQLAgent",
     "CalQLFinetuneBuffer",
     "FromScratchAgent",
+    "Off2OnAgent",
     "PEXAgent",
     "PROTOAgent",
     "TD3BCAgent",

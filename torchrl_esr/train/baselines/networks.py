@@ -38,10 +38,12 @@ def make_value(obs_dim: int, cells: Sequence[int]) -> ValueOperator:
     return ValueOperator(_mlp(obs_dim, cells), in_keys=["observation"])
 
 
-def make_density_ratio(obs_dim: int, action_dim: int, cells: Sequence[int]) -> TensorDictModule:
-    """w(s, a) > 0 (softplus output) writing ``density_ratio`` (Off2On's balanced replay)."""
-    net = nn.Sequential(_mlp(obs_dim + action_dim, cells), nn.Softplus())
-    return ValueOperator(net, in_keys=["observation", "action"], out_keys=["density_ratio"])
+def make_density_ratio(obs_dim: int, action_dim: int, cells: Sequence[int]) -> TensorDictSequential:
+    """w(s, a) = softplus(MLP(s, a)) > 0 writing ``density_ratio`` (Off2On's balanced replay)."""
+    return TensorDictSequential(
+        ValueOperator(_mlp(obs_dim + action_dim, cells), in_keys=["observation", "action"], out_keys=["density_logit"]),
+        TensorDictModule(nn.Softplus(), in_keys=["density_logit"], out_keys=["density_ratio"]),
+    )
 
 
 def make_deterministic_actor(obs_dim: int, action_spec: Bounded, cells: Sequence[int]) -> TensorDictSequential:

@@ -1,5 +1,7 @@
 """Agent-level tests of the baselines: each builder trains the right parameters, and each
 method's switch to online does what ESR_SPEC section 5 says."""
+from pathlib import Path
+
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -11,8 +13,8 @@ from torchrl_esr.objectives.pex import PEXPolicy
 from torchrl_esr.objectives.proto import LinearAnneal
 from torchrl_esr.train.baselines import BUILDERS, BalancedReplay, CalQLFinetuneBuffer
 from torchrl_esr.train.builders import AGENTS
-from tests.recipes.test_baselines_recipe import REPO
 
+REPO = Path(__file__).resolve().parents[2]
 OBS, ACT = 4, 2
 NETWORK = {"num_members": 2, "sf_cells": [8], "head_cells": [8], "actor_cells": [8]}
 
@@ -165,7 +167,8 @@ def test_proto_starts_from_the_iql_networks_and_anneals_tau_on_per_update():
     assert (agent.loss.qvalue_network_params.data == q).all()
     schedule = LinearAnneal(1.0, 0.2, 4)
     seen = [float(agent.update(batch())["tau_on"]) for _ in range(6)]
-    assert seen == pytest.approx([schedule(k) for k in range(6)]) == pytest.approx([1.0, 0.8, 0.6, 0.4, 0.2, 0.2])
+    assert seen == pytest.approx([schedule(k) for k in range(6)])
+    assert seen == pytest.approx([1.0, 0.8, 0.6, 0.4, 0.2, 0.2])
     assert int(agent.loss.online_updates) == 6  # in the state dict: a resumed run continues the schedule
     assert "online_updates" in agent.state_modules()["loss"].state_dict()
 

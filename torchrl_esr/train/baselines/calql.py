@@ -46,6 +46,7 @@ class CalQLFinetuneBuffer:
         if not 0.0 <= offline_fraction <= 1.0:
             raise ValueError(f"offline_fraction must be in [0, 1], got {offline_fraction}.")
         self.online_buffer = online_buffer
+        self._online_reader = TensorDictReplayBuffer(storage=online_buffer.storage)  # sample(n) of any n
         self.offline = TensorDictReplayBuffer(storage=TensorStorage(offline), writer=ImmutableDatasetWriter())
         self.batch_size = batch_size
         self.offline_fraction = offline_fraction
@@ -61,7 +62,7 @@ class CalQLFinetuneBuffer:
         if n_offline:
             parts.append(self.offline.sample(n_offline).exclude("index"))
         if n_offline < batch_size:
-            online = self.online_buffer.sample(batch_size - n_offline).exclude("index")
+            online = self._online_reader.sample(batch_size - n_offline).exclude("index")
             parts.append(online.set(MC_RETURN, torch.zeros(online.shape[0], 1, device=online.device)))
         return torch.cat(parts, 0)
 

@@ -257,3 +257,21 @@ def test_a_new_run_never_overwrites_an_old_one(minari_root, tmp_path):
     assert (run_dir / "config.yaml").read_text() == "seed: 1\n"
     result = run_recipe("env=reacher", f"run_dir={tmp_path / 'empty'}", "resume=true", *TINY, check=False)
     assert result.returncode != 0 and "holds no run" in result.stderr
+
+
+ALGO_CONFIGS = sorted(p.stem for p in (REPO / "recipes" / "config" / "algo").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("algo", ALGO_CONFIGS)
+def test_every_algo_config_builds_its_agent(algo):
+    from torchrl_esr.train.builders import make_agent
+
+    config = composed(f"algo={algo}", "network.num_members=2", "network.sf_cells=[8]", "network.head_cells=[8]", "network.actor_cells=[8]")
+    agent = make_agent(config["algo"], config["network"], check_config(config))
+    assert agent.policy is not None
+    if algo.startswith("esr"):
+        heads = {"esr_vanilla": 2}.get(algo, {"esr_n2": 2, "esr_n4": 4, "esr_n6": 6, "esr_n8": 8}.get(algo, 2))
+        assert agent.loss.qvalue_network.num_members == heads
+        expected_psi = 1 if algo in ("esr_vanilla", "esr_shared_sr") else heads
+        assert agent.loss.sf_network.num_members == expected_psi
+        assert agent.loss.target == ("min" if algo == "esr_vanilla" else "independent")

@@ -143,8 +143,11 @@ def evaluator(make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_ste
 
 # ---------------------------------------------------------------------------- agents
 def make_agent(algo: Mapping, network: Mapping, pair: TaskPair, *, compile: bool = False) -> Agent:
-    """Build the learner named ``algo.name`` with sizes from the pair's env specs."""
-    name = algo["name"]
+    """Build the learner ``algo.agent`` (default ``algo.name``) with sizes from the pair's env specs.
+
+    Variants of one method (the ESR ablations) share its ``agent`` and differ in settings.
+    """
+    name = algo.get("agent", algo["name"])
     builder = AGENTS.get(name)
     if builder is None:
         raise ConfigError(f"Unknown algorithm {name!r}; available: {sorted(AGENTS)}.")

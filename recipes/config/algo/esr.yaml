@@ -1,5 +1,6 @@
 # ESR-O2O (ESR_SPEC section 2). Network widths live in the scale group.
 name: esr
+agent: esr               # the learner (ablations keep it and change settings)
 num_members: ${network.num_members}  # n: psi members and Q heads (the scale sets it; ablations fix it)
 ensemble: full           # full | shared_sr (one psi, n heads) | vanilla (one psi, two heads)
 head: mlp                # mlp | linear (Q = psi^T w)

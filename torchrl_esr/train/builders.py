@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardScaling, RewardSum, TransformedEnv
+from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
 from torchrl_esr.data import DatasetError, OfflineDataset, load_dataset
@@ -113,13 +113,14 @@ def env_factory(
     """``seed -> env`` of ``task`` whose observations are normalised like the dataset's."""
 
     def make(seed: int) -> EnvBase:
-        transforms = [
-            ObservationNorm(loc=dataset.obs_mean, scale=dataset.obs_std, in_keys=["observation"], standard_normal=True),
-            RewardSum(),
-        ]
+        env = make_env(pair.family, task, seed=seed, device=device)  # a TransformedEnv: extend it
+        env.append_transform(
+            ObservationNorm(loc=dataset.obs_mean, scale=dataset.obs_std, in_keys=["observation"], standard_normal=True)
+        )
         if reward_shift:
-            transforms.insert(1, RewardScaling(loc=reward_shift, scale=1.0, in_keys=["reward"]))
-        return TransformedEnv(make_env(pair.family, task, seed=seed, device=device), Compose(*transforms))
+            env.append_transform(RewardScaling(loc=reward_shift, scale=1.0, in_keys=["reward"]))
+        env.append_transform(RewardSum())
+        return env
 
     return make
 

@@ -1,30 +1,33 @@
 # @package _global_
-# CPU-feasible: about an hour on a 2-core CPU for the reacher pair.
+# CPU-feasible: a few minutes per run on a 2-core CPU for the reacher pair, sized so that
+# benchmarks/reward_gap.py (6 methods x 5 seeds) fits in about two hours. Fine-tuning
+# budgets this short favour methods that transfer from pre-training; SAC from scratch
+# needs about 15-20k steps to learn a reacher target.
 scale_name: small
 network:
-  num_members: 6       # ensemble size of ensemble methods
+  num_members: 6         # ensemble size of ensemble methods (paper: stable from n >= 6)
   sf_cells: [128, 128]
   head_cells: [128]
   actor_cells: [128, 128]
 dataset:
-  collect_frames: 30000
+  collect_frames: 20000
   collect:
     td3: {hidden: 256, batch_size: 256, init_random_frames: 4000, frames_per_batch: 1000, lr: 3.0e-4}
 pretrain:
-  steps: 20000
+  steps: 4000
   batch_size: 256
-  eval_every: 5000
+  eval_every: 2000
   log_every: 200
-  checkpoint_every: 5000
+  checkpoint_every: 2000
 finetune:
   data: auto
-  frames: 20000
+  frames: 8000
   frames_per_batch: 500
-  segment_episodes: 5
+  segment_episodes: 2
   updates_per_frame: 1
   random_frames: 0
   batch_size: 256
   buffer_size: 1000000
-  eval_every: 5000
+  eval_every: 2000
 eval:
-  episodes: 5
+  episodes: 3

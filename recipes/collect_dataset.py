@@ -22,7 +22,7 @@ def main(cfg: DictConfig) -> None:
     wanted = levels if cfg.level == "all" else (cfg.level,)
     if not set(wanted) <= set(levels):
         raise ValueError(f"level {cfg.level!r} does not exist for {family}; choose from {levels} or 'all'.")
-    ids = {level: dataset_id(family, task, level, cfg.version) for level in wanted}
+    ids = {level: dataset_id(family, task, level, cfg.version, cfg.namespace) for level in wanted}
     existing = {level: minari_dataset_dir(i, cfg.root) for level, i in ids.items()}
     if not cfg.overwrite and all(p.exists() for p in existing.values()):
         for level, path in existing.items():
@@ -33,7 +33,7 @@ def main(cfg: DictConfig) -> None:
         kwargs["settings"] = TD3Settings(**kwargs.pop("td3"))
     paths = collect_levels(
         family, task, cfg.frames, cfg.seed, cfg.root,
-        version=cfg.version, overwrite=cfg.overwrite, progress=cfg.progress, **kwargs,
+        version=cfg.version, namespace=cfg.namespace, overwrite=cfg.overwrite, progress=cfg.progress, **kwargs,
     )
     for level in wanted:
         print(f"{level}: {paths[level]}")

@@ -178,7 +178,7 @@ def minari_root(tmp_path_factory):
         truncated=data["next", "truncated"], episode=torch.zeros(data.shape[0], dtype=torch.long),
         physics=data["physics"], next_physics=data["next", "physics"],
     )
-    write_dataset("esr/reacher-top_left/medium-replay-v0", transitions, root=root)
+    write_dataset("esr-small/reacher-top_left/medium-replay-v0", transitions, root=root)
     return root
 
 

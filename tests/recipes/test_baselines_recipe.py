@@ -19,7 +19,7 @@ from torchrl_esr.envs import make_env
 from torchrl_esr.report import read_scalars
 
 REPO = Path(__file__).resolve().parents[2]
-DATASET = "esr/reacher-top_left/medium-replay-v0"
+DATASET = "esr-demo/reacher-top_left/medium-replay-v0"
 TINY = [
     "env=reacher", "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
     "pretrain.steps=20", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",

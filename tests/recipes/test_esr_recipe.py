@@ -53,7 +53,7 @@ def random_rollouts(family: str, task: str, episodes: int, seed: int = 0):
 @pytest.fixture(scope="module")
 def minari_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
-    write_dataset("esr/reacher-top_left/medium-replay-v0", random_rollouts("reacher", "top_left", 2), root=root)
+    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_rollouts("reacher", "top_left", 2), root=root)
     return root
 
 
@@ -153,7 +153,7 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
 def test_metaworld_pair_on_generated_data(tmp_path):
     pytest.importorskip("metaworld")
     root = tmp_path / "minari"
-    write_dataset("esr/metaworld-drawer-close/scripted-v0", random_rollouts("metaworld", "drawer-close", 1), root=root)
+    write_dataset("esr-demo/metaworld-drawer-close/scripted-v0", random_rollouts("metaworld", "drawer-close", 1), root=root)
     run_dir = tmp_path / "run"
     run_recipe(
         "env=metaworld_drawer", "dataset.level=scripted", f"dataset.root={root}", f"run_dir={run_dir}",

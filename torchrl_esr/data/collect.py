@@ -76,9 +76,13 @@ class TD3Settings:
     updates_per_frame: float = 1.0
 
 
-def dataset_id(family: str, task: str, level: str, version: int = 0) -> str:
-    """The Minari id of a collected dataset, e.g. ``esr/reacher-top_left/expert-v0``."""
-    return f"esr/{family}-{task}/{level}-v{version}"
+def dataset_id(family: str, task: str, level: str, version: int = 0, namespace: str = "esr") -> str:
+    """The Minari id of a collected dataset, e.g. ``esr/reacher-top_left/expert-v0``.
+
+    ``namespace`` keeps datasets collected with different budgets apart (the recipe's
+    scales use ``esr-demo``, ``esr-small`` and ``esr``).
+    """
+    return f"{namespace}/{family}-{task}/{level}-v{version}"
 
 
 def episode_returns(data: TensorDict) -> np.ndarray:
@@ -236,6 +240,7 @@ def collect_td3_levels(
     rollout_noise_std: float = 0.2,
     num_snapshots: int = 5,
     version: int = 0,
+    namespace: str = "esr",
     overwrite: bool = False,
     progress: bool = True,
 ) -> dict[str, Path]:
@@ -248,7 +253,7 @@ def collect_td3_levels(
     from torchrl_esr.envs import make_env as _make_env
 
     cfg = settings or TD3Settings()
-    _refuse_existing([dataset_id(family, task, level, version) for level in LEVELS], root, overwrite)
+    _refuse_existing([dataset_id(family, task, level, version, namespace) for level in LEVELS], root, overwrite)
 
     def make_env(env_seed):
         return _make_env(family, task, seed=env_seed, with_physics=True)
@@ -280,9 +285,9 @@ def collect_td3_levels(
     for level in LEVELS:
         meta = {**common, "level": level, **_summary(levels[level])}
         paths[level] = write_dataset(
-            dataset_id(family, task, level, version), levels[level], root=root, overwrite=overwrite, metadata=meta
+            dataset_id(family, task, level, version, namespace), levels[level], root=root, overwrite=overwrite, metadata=meta
         )
-        print(f"{dataset_id(family, task, level, version)}: {meta['transitions']} transitions, "
+        print(f"{dataset_id(family, task, level, version, namespace)}: {meta['transitions']} transitions, "
               f"{meta['episodes']} episodes, mean return {meta['mean_return']:.2f}")
     return paths
 
@@ -303,6 +308,7 @@ def collect_scripted(
     *,
     noise_std: float = 0.1,
     version: int = 0,
+    namespace: str = "esr",
     overwrite: bool = False,
     progress: bool = True,
 ) -> dict[str, Path]:
@@ -314,7 +320,7 @@ def collect_scripted(
     """
     from torchrl_esr.envs import make_env
 
-    did = dataset_id("metaworld", task, SCRIPTED_LEVEL, version)
+    did = dataset_id("metaworld", task, SCRIPTED_LEVEL, version, namespace)
     _refuse_existing([did], root, overwrite)
     env = make_env("metaworld", task, seed=seed)
     scripted = _scripted_policy(task)

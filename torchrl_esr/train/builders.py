@@ -70,14 +70,15 @@ def resolve_finetune_data(mode: str, pair: TaskPair, algo_default: str | None = 
 def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineDataset:
     """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set."""
     obs_dim, action_dim = env_dims(pair.family)
-    source = dataset_cfg.get("source") or dataset_id(pair.family, pair.offline_task, dataset_cfg["level"])
+    namespace = dataset_cfg.get("namespace", "esr")
+    source = dataset_cfg.get("source") or dataset_id(pair.family, pair.offline_task, dataset_cfg["level"], namespace=namespace)
     root = dataset_cfg.get("root")
     is_project_id = not dataset_cfg.get("source")
     if is_project_id and not minari_dataset_dir(source, root).exists():
         if not dataset_cfg.get("collect_if_missing"):
             raise DatasetError(
                 f"The offline dataset {source} does not exist under {minari_dataset_dir(source, root).parent}. Make it with\n"
-                f"    python recipes/collect_dataset.py env={pair.name} frames={dataset_cfg['collect_frames']}"
+                f"    python recipes/collect_dataset.py env={pair.name} frames={dataset_cfg['collect_frames']} namespace={namespace}"
                 + (f" root={root}" if root else "")
                 + "\nor rerun with dataset.collect_if_missing=true, or point dataset.source at a UTDS folder, "
                 "a D4RL .hdf5 file or a Minari id."
@@ -86,7 +87,7 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineD
         td3 = collect.pop("td3", None)
         if td3 is not None:
             collect["settings"] = TD3Settings(**td3)
-        collect_levels(pair.family, pair.offline_task, dataset_cfg["collect_frames"], seed, root, **collect)
+        collect_levels(pair.family, pair.offline_task, dataset_cfg["collect_frames"], seed, root, namespace=namespace, **collect)
     return load_dataset(
         source, root=root, expected_obs_dim=obs_dim, expected_action_dim=action_dim,
         drop_invalid=dataset_cfg.get("drop_invalid", False),

@@ -7,6 +7,7 @@ frames: 20000       # TD3 training frames (UTDS: 2000000); Meta-World: frames //
 seed: 0
 root: null          # Minari datasets folder; null = $MINARI_DATASETS_PATH (or ~/.minari/datasets)
 version: 0
+namespace: esr     # Minari namespace; the recipe's scales read esr-demo, esr-small and esr (paper)
 overwrite: false
 progress: true
 

@@ -7,6 +7,7 @@ network:
   head_cells: [64]
   actor_cells: [64, 64]
 dataset:
+  namespace: esr-demo     # datasets of other budgets live under other namespaces
   collect_if_missing: true
   collect_frames: 6000
   collect:

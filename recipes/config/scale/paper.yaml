@@ -7,6 +7,7 @@ network:
   head_cells: [256]
   actor_cells: [256, 256]
 dataset:
+  namespace: esr     # datasets of other budgets live under other namespaces
   collect_frames: 2000000
 pretrain:
   steps: 1000000

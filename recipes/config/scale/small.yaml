@@ -10,6 +10,7 @@ network:
   head_cells: [128]
   actor_cells: [128, 128]
 dataset:
+  namespace: esr-small     # datasets of other budgets live under other namespaces
   collect_frames: 20000
   collect:
     td3: {hidden: 256, batch_size: 256, init_random_frames: 4000, frames_per_batch: 1000, lr: 3.0e-4}

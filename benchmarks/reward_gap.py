@@ -62,6 +62,7 @@ from torchrl_esr.report import (  # noqa: E402
     score_summary,
 )
 from torchrl_esr.train.run_dir import RESUMABLE_CHANGES  # noqa: E402
+from torchrl_esr.train.run_dir import config_differences as run_config_differences  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RECIPE = REPO / "recipes" / "esr_o2o.py"
@@ -123,18 +124,9 @@ def expected_config(overrides: Sequence[str]) -> dict:
     return OmegaConf.to_container(cfg, resolve=True)
 
 
-def config_differences(saved: dict, expected: dict, prefix: str = "") -> list[str]:
+def config_differences(saved: dict, expected: dict) -> list[str]:
     """``"key: saved -> expected"`` for every setting that differs, ignoring :data:`IGNORED_KEYS`."""
-    out = []
-    for key in sorted(set(saved) | set(expected)):
-        if not prefix and key in IGNORED_KEYS:
-            continue
-        a, b = saved.get(key, "<missing>"), expected.get(key, "<missing>")
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += config_differences(a, b, f"{prefix}{key}.")
-        elif a != b:
-            out.append(f"{prefix}{key}: {a!r} -> {b!r}")
-    return out
+    return run_config_differences(saved, expected, ignore=IGNORED_KEYS)
 
 
 def check_finished_run(run: Run, overrides: Sequence[str]) -> None:

@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 import yaml
 
-from torchrl_esr.data import make_transitions, write_dataset
-from torchrl_esr.envs import make_env
+from torchrl_esr.data import write_dataset
+from torchrl_esr.data.collect import random_transitions
 
 SCRIPT = Path(__file__).parents[2] / "benchmarks" / "reward_gap.py"
 TINY = [
@@ -169,15 +168,7 @@ def test_command_line_defaults_and_bad_extras(rg):
 def minari_root(tmp_path_factory):
     """One uniform-random reacher top_left episode (1000 transitions, with physics) as M_i's dataset."""
     root = tmp_path_factory.mktemp("minari")
-    env = make_env("reacher", "top_left", seed=0, with_physics=True)
-    data = env.rollout(10_000, break_when_any_done=True)
-    env.close()
-    transitions = make_transitions(
-        observation=data["observation"], action=data["action"], reward=data["next", "reward"],
-        next_observation=data["next", "observation"], terminated=data["next", "terminated"],
-        truncated=data["next", "truncated"], episode=torch.zeros(data.shape[0], dtype=torch.long),
-        physics=data["physics"], next_physics=data["next", "physics"],
-    )
+    transitions = random_transitions("reacher", "top_left", episodes=1)
     write_dataset("esr-small/reacher-top_left/medium-replay-v0", transitions, root=root)
     return root
 

@@ -12,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
-from torchrl_esr.data import make_transitions, write_dataset
-from torchrl_esr.envs import make_env
+from torchrl_esr.data import write_dataset
+from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.report import read_scalars
 
 REPO = Path(__file__).resolve().parents[2]
@@ -41,15 +40,7 @@ ONLINE_LOSS = {"proto": "tau_on", "off2on": "loss_density_ratio", "calql": "calq
 def minari_root(tmp_path_factory):
     """One uniform-random reacher episode (1000 transitions, with physics) as a Minari dataset."""
     root = tmp_path_factory.mktemp("minari")
-    env = make_env("reacher", "top_left", seed=0, with_physics=True)
-    data = env.rollout(10_000, break_when_any_done=True)
-    env.close()
-    transitions = make_transitions(
-        observation=data["observation"], action=data["action"], reward=data["next", "reward"],
-        next_observation=data["next", "observation"], terminated=data["next", "terminated"],
-        truncated=data["next", "truncated"], episode=torch.zeros(data.shape[0], dtype=torch.long),
-        physics=data["physics"], next_physics=data["next", "physics"],
-    )
+    transitions = random_transitions("reacher", "top_left", episodes=1)
     write_dataset(DATASET, transitions, root=root)
     return root
 

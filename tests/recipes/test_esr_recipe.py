@@ -13,8 +13,8 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from torchrl_esr.data import DatasetError, make_transitions, write_dataset
-from torchrl_esr.envs import make_env
+from torchrl_esr.data import DatasetError, write_dataset
+from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.report import read_scalars
 from torchrl_esr.train.builders import ConfigError, check_config, offline_dataset
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
@@ -29,31 +29,10 @@ TINY = [
 ]
 
 
-def random_rollouts(family: str, task: str, episodes: int, seed: int = 0):
-    """Uniform-random episodes of ``family``/``task`` as one TED TensorDict (physics for DMC)."""
-    with_physics = family in ("walker", "quadruped", "jaco", "reacher")
-    env = make_env(family, task, seed=seed, with_physics=with_physics)
-    runs = []
-    for episode in range(episodes):
-        rollout = env.rollout(10_000, break_when_any_done=True)
-        rollout["episode"] = torch.full(rollout.batch_size, episode)
-        runs.append(rollout)
-    env.close()
-    data = torch.cat(runs)
-    fields = dict(
-        observation=data["observation"], action=data["action"], reward=data["next", "reward"],
-        next_observation=data["next", "observation"], terminated=data["next", "terminated"],
-        truncated=data["next", "truncated"], episode=data["episode"],
-    )
-    if with_physics:
-        fields.update(physics=data["physics"], next_physics=data["next", "physics"])
-    return make_transitions(**fields)
-
-
 @pytest.fixture(scope="module")
 def minari_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
-    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_rollouts("reacher", "top_left", 2), root=root)
+    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
     return root
 
 
@@ -153,7 +132,7 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
 def test_metaworld_pair_on_generated_data(tmp_path):
     pytest.importorskip("metaworld")
     root = tmp_path / "minari"
-    write_dataset("esr-demo/metaworld-drawer-close/scripted-v0", random_rollouts("metaworld", "drawer-close", 1), root=root)
+    write_dataset("esr-demo/metaworld-drawer-close/scripted-v0", random_transitions("metaworld", "drawer-close", 1), root=root)
     run_dir = tmp_path / "run"
     run_recipe(
         "env=metaworld_drawer", "dataset.level=scripted", f"dataset.root={root}", f"run_dir={run_dir}",
@@ -166,7 +145,7 @@ def test_metaworld_pair_on_generated_data(tmp_path):
 
 
 def write_d4rl_antmaze(path: Path, steps: int = 700):
-    data = random_rollouts("antmaze", "umaze", 1)
+    data = random_transitions("antmaze", "umaze", 1)
     with h5py.File(path, "w") as f:
         f["observations"] = data["observation"].numpy()
         f["actions"] = data["action"].numpy()
@@ -242,7 +221,7 @@ def test_missing_dataset_names_the_command_that_makes_it(tmp_path):
 
 def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
     pytest.importorskip("metaworld")
-    write_dataset("esr/other/data-v0", random_rollouts("metaworld", "drawer-close", 1), root=tmp_path)
+    write_dataset("esr/other/data-v0", random_transitions("metaworld", "drawer-close", 1), root=tmp_path)
     config = composed(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
     with pytest.raises(DatasetError, match="39.*6|6.*39"):
         offline_dataset(config["dataset"], check_config(config), seed=0)

@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.minari_io import minari_dataset_dir, write_dataset
-from torchrl_esr.data.ted import TRANSITION_KEYS
+from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
 
 __all__ = [
     "LEVELS",
@@ -83,6 +83,33 @@ def dataset_id(family: str, task: str, level: str, version: int = 0, namespace: 
     scales use ``esr-demo``, ``esr-small`` and ``esr``).
     """
     return f"{namespace}/{family}-{task}/{level}-v{version}"
+
+
+def random_transitions(family: str, task: str, episodes: int, seed: int = 0) -> TensorDict:
+    """``episodes`` episodes of uniformly random actions as TED transitions (ExORL's ``random`` data).
+
+    DMC families keep the physics state of every step, so the data can be relabelled.
+    Handy as a small dataset in the real layout (tests, smoke runs, quick looks).
+    """
+    from torchrl_esr.envs import make_env
+
+    with_physics = family in _DMC_FAMILIES
+    env = make_env(family, task, seed=seed, with_physics=with_physics)
+    runs = []
+    for episode in range(episodes):
+        rollout = env.rollout(10**7, break_when_any_done=True)  # ends at the episode's time limit
+        rollout["episode"] = torch.full(rollout.batch_size, episode)
+        runs.append(rollout)
+    env.close()
+    data = torch.cat(runs)
+    fields = dict(
+        observation=data["observation"], action=data["action"], reward=data["next", "reward"],
+        next_observation=data["next", "observation"], terminated=data["next", "terminated"],
+        truncated=data["next", "truncated"], episode=data["episode"],
+    )
+    if with_physics:
+        fields.update(physics=data["physics"], next_physics=data["next", "physics"])
+    return make_transitions(**fields)
 
 
 def episode_returns(data: TensorDict) -> np.ndarray:

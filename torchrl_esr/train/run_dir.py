@@ -25,16 +25,17 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
-    keys = sorted(set(old) | set(new))
+def config_differences(old: dict, new: dict, *, ignore: frozenset[str] = frozenset(), prefix: str = "") -> list[str]:
+    """``"key: old -> new"`` for every nested setting that differs (top-level keys in ``ignore`` skipped)."""
     out = []
-    for key in keys:
-        name = f"{prefix}{key}"
+    for key in sorted(set(old) | set(new)):
+        if not prefix and key in ignore:
+            continue
         a, b = old.get(key, "<missing>"), new.get(key, "<missing>")
         if isinstance(a, dict) and isinstance(b, dict):
-            out += _differences(a, b, f"{name}.")
+            out += config_differences(a, b, prefix=f"{prefix}{key}.")
         elif a != b:
-            out.append(f"{name}: {a!r} -> {b!r}")
+            out.append(f"{prefix}{key}: {a!r} -> {b!r}")
     return out
 
 
@@ -58,7 +59,7 @@ class RunDirectory:
                     "the run to continue, or drop resume=true to start a new run."
                 )
             old = yaml.safe_load(saved.read_text())
-            changed = [d for d in _differences(old, config) if d.split(".")[0].split(":")[0] not in RESUMABLE_CHANGES]
+            changed = config_differences(old, config, ignore=RESUMABLE_CHANGES)
             if changed:
                 raise ConfigError(
                     f"The run in {self.path} was started with another config; resuming would mix two experiments. "
@@ -124,7 +125,7 @@ def load_pretrained(path: str | Path, modules: dict[str, torch.nn.Module], *, id
     if not path.is_file():
         raise ConfigError(f"pretrained={path} does not exist. Point it at the pretrained.pt of a finished offline phase.")
     saved = torch.load(path, map_location="cpu", weights_only=False)
-    changed = _differences(saved["identity"], identity)
+    changed = config_differences(saved["identity"], identity)
     if changed:
         raise ConfigError(
             f"{path} was pre-trained with other settings: " + "; ".join(changed)

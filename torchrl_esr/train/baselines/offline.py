@@ -10,7 +10,7 @@ from collections.abc import Mapping
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.objectives import CQLLoss, IQLLoss, SoftUpdate, TD3BCLoss
+from torchrl.objectives import CQLLoss, IQLLoss, TD3BCLoss
 
 from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.objectives.awac import AWACLoss

@@ -1,9 +1,7 @@
 """benchmarks/reward_gap.py: aggregation of known scores, skipping and resuming runs, one tiny real benchmark."""
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +11,6 @@ import yaml
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 
-SCRIPT = Path(__file__).parents[2] / "benchmarks" / "reward_gap.py"
 TINY = [
     "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
     "pretrain.steps=20", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
@@ -25,14 +22,8 @@ REPS = 200
 
 
 @pytest.fixture(scope="module")
-def rg():
-    """The benchmark script imported as a module (benchmarks/ is not a package)."""
-    spec = importlib.util.spec_from_file_location("reward_gap", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve string annotations through sys.modules
-    spec.loader.exec_module(module)
-    yield module
-    del sys.modules[spec.name]
+def rg(load_benchmark):
+    return load_benchmark("reward_gap")
 
 
 def fake_summary(offline: float | None, curve: list[float], steps=(500, 1000)) -> dict:

@@ -1,27 +1,17 @@
 """benchmarks/update_throughput.py at minute sizes: FLOP counting, timing rows, targets, the written files."""
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
 import torch
 
-SCRIPT = Path(__file__).parents[2] / "benchmarks" / "update_throughput.py"
 CPU = torch.device("cpu")
 
 
 @pytest.fixture(scope="module")
-def ut():
-    """The benchmark script imported as a module (benchmarks/ is not a package)."""
-    spec = importlib.util.spec_from_file_location("update_throughput", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve string annotations through sys.modules
-    spec.loader.exec_module(module)
-    yield module
-    del sys.modules[spec.name]
+def ut(load_benchmark):
+    return load_benchmark("update_throughput")
 
 
 def test_count_flops_of_a_matmul_is_2mnk(ut):

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import h5py
@@ -14,7 +15,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from torchrl_esr.data import DatasetError, write_dataset
-from torchrl_esr.data.collect import random_transitions
+from torchrl_esr.data.collect import TD3Settings, random_transitions
 from torchrl_esr.report import read_scalars
 from torchrl_esr.train.builders import ConfigError, check_config, offline_dataset
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
@@ -135,7 +136,7 @@ def test_metaworld_pair_on_generated_data(tmp_path):
     write_dataset("esr-demo/metaworld-drawer-close/scripted-v0", random_transitions("metaworld", "drawer-close", 1), root=root)
     run_dir = tmp_path / "run"
     run_recipe(
-        "env=metaworld_drawer", "dataset.level=scripted", f"dataset.root={root}", f"run_dir={run_dir}",
+        "env=metaworld_drawer", f"dataset.root={root}", f"run_dir={run_dir}",  # the level is scripted by itself
         "finetune.frames=500", "finetune.eval_every=500", *TINY,
     )
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -225,6 +226,22 @@ def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
     config = composed(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
     with pytest.raises(DatasetError, match="39.*6|6.*39"):
         offline_dataset(config["dataset"], check_config(config), seed=0)
+
+
+def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
+    config = composed(f"dataset.root={tmp_path}")
+    collect = config["dataset"]
+    metadata = {"algorithm": "td3", "frames": collect["collect_frames"], "td3": asdict(TD3Settings(**collect["collect"]["td3"]))}
+    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 1),
+                  root=tmp_path, metadata=metadata)
+    assert offline_dataset(config["dataset"], check_config(config), seed=0).data.shape[0] == 1000
+
+    more_frames = composed(f"dataset.root={tmp_path}", f"dataset.collect_frames={collect['collect_frames'] + 1000}")
+    with pytest.raises(DatasetError, match=r"frames: dataset 6000, config 7000.*set dataset.collect_frames.*dataset.namespace="):
+        offline_dataset(more_frames["dataset"], check_config(more_frames), seed=0)
+    wider = composed(f"dataset.root={tmp_path}", "dataset.collect.td3.hidden=512")
+    with pytest.raises(DatasetError, match=r"td3.hidden: dataset 128, config 512"):
+        offline_dataset(wider["dataset"], check_config(wider), seed=0)
 
 
 def test_a_new_run_never_overwrites_an_old_one(minari_root, tmp_path):

@@ -47,6 +47,7 @@ __all__ = [
     "LEVELS",
     "TD3Settings",
     "dataset_id",
+    "project_level",
     "collect_levels",
     "collect_td3_levels",
     "collect_scripted",
@@ -83,6 +84,12 @@ def dataset_id(family: str, task: str, level: str, version: int = 0, namespace: 
     scales use ``esr-demo``, ``esr-small`` and ``esr``).
     """
     return f"{namespace}/{family}-{task}/{level}-v{version}"
+
+
+def project_level(family: str, level: str) -> str:
+    """The level of ``family``'s collected dataset: ``level`` (one of :data:`LEVELS`) for DMC
+    families, ``scripted`` for Meta-World, whose scripted policy gives its one level."""
+    return SCRIPTED_LEVEL if family == "metaworld" else level
 
 
 def random_transitions(family: str, task: str, episodes: int, seed: int = 0) -> TensorDict:

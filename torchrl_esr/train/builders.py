@@ -16,7 +16,7 @@ from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
 from torchrl_esr.data import DatasetError, OfflineDataset, load_dataset
-from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id
+from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id, project_level
 from torchrl_esr.data.minari_io import minari_dataset_dir
 from torchrl_esr.envs import TaskPair, env_dims, get_task_pair, make_env
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
@@ -71,7 +71,8 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineD
     """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set."""
     obs_dim, action_dim = env_dims(pair.family)
     namespace = dataset_cfg.get("namespace", "esr")
-    source = dataset_cfg.get("source") or dataset_id(pair.family, pair.offline_task, dataset_cfg["level"], namespace=namespace)
+    level = project_level(pair.family, dataset_cfg["level"])
+    source = dataset_cfg.get("source") or dataset_id(pair.family, pair.offline_task, level, namespace=namespace)
     root = dataset_cfg.get("root")
     is_project_id = not dataset_cfg.get("source")
     if is_project_id and not minari_dataset_dir(source, root).exists():
@@ -88,10 +89,34 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineD
         if td3 is not None:
             collect["settings"] = TD3Settings(**td3)
         collect_levels(pair.family, pair.offline_task, dataset_cfg["collect_frames"], seed, root, namespace=namespace, **collect)
-    return load_dataset(
+    dataset = load_dataset(
         source, root=root, expected_obs_dim=obs_dim, expected_action_dim=action_dim,
         drop_invalid=dataset_cfg.get("drop_invalid", False),
     )
+    if is_project_id:
+        _check_collection_settings(dataset, dataset_cfg)
+    return dataset
+
+
+def _check_collection_settings(dataset: OfflineDataset, dataset_cfg: Mapping) -> None:
+    """Refuse a project TD3 dataset collected with other frames or TD3 settings than asked for.
+
+    The dataset id does not encode the collection budget, so without this check a changed
+    ``dataset.collect_frames`` or ``dataset.collect.td3`` would silently reuse the old data.
+    """
+    if dataset.metadata.get("algorithm") != "td3":
+        return
+    td3 = (dataset_cfg.get("collect") or {}).get("td3") or {}
+    wanted = {"frames": dataset_cfg["collect_frames"], **{f"td3.{k}": v for k, v in dataclasses.asdict(TD3Settings(**td3)).items()}}
+    stored = {"frames": dataset.metadata.get("frames"), **{f"td3.{k}": v for k, v in dataset.metadata.get("td3", {}).items()}}
+    differences = [f"{key}: dataset {stored.get(key)!r}, config {value!r}" for key, value in wanted.items() if stored.get(key) != value]
+    if differences:
+        raise DatasetError(
+            f"The dataset {dataset.dataset_id} was collected with other settings than this config asks for "
+            f"({'; '.join(differences)}). Fix: to use this dataset, set dataset.collect_frames and "
+            f"dataset.collect.td3 to its settings; to collect one with the new settings, give them "
+            f"their own namespace (dataset.namespace=<name>)."
+        )
 
 
 def normalized(dataset: OfflineDataset, reward_shift: float = 0.0) -> OfflineDataset:

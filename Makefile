@@ -7,10 +7,10 @@ export OMP_NUM_THREADS ?= 2
 $(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q -c constraints.txt -e '.[all,test]'
+	$(VENV)/bin/pip install -q -c constraints.txt -e '.[all,test,dev]'
 	touch $@
 
-.PHONY: install demo test test-slow
+.PHONY: install demo test test-slow lint format
 install: $(VENV)/.installed
 
 demo: $(VENV)/.installed  ## the main job on its built-in default
@@ -21,3 +21,11 @@ test: $(VENV)/.installed  ## the default test suite
 
 test-slow: $(VENV)/.installed
 	$(PY) -m pytest -q -m slow
+
+lint: $(VENV)/.installed  ## formatter and linter, as CI runs them
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/ruff check .
+
+format: $(VENV)/.installed
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .

@@ -55,16 +55,25 @@ def main() -> None:
         rate = steps_per_second(family, task, args.steps, with_physics)
         rows.append({"family": family, "task": task, "with_physics": with_physics, "steps_per_s": round(rate, 1)})
         print(f"{family:10s} {task:15s} {rate:8.0f} steps/s")
-    machine = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "python": platform.python_version()}
+    machine = {
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+    }
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "env_speed.json").write_text(json.dumps({"steps": args.steps, "machine": machine, "results": rows}, indent=2) + "\n")
+    (RESULTS / "env_speed.json").write_text(
+        json.dumps({"steps": args.steps, "machine": machine, "results": rows}, indent=2) + "\n"
+    )
     lines = [
         f"Env steps/s through `make_env`, random actions, {args.steps} steps, one thread "
         f"({machine['cores']} cores, Python {machine['python']}).",
         "",
         "| family | task | physics exported | steps/s |",
         "|---|---|---|---|",
-        *(f"| {r['family']} | {r['task']} | {'yes' if r['with_physics'] else 'n/a'} | {r['steps_per_s']:.0f} |" for r in rows),
+        *(
+            f"| {r['family']} | {r['task']} | {'yes' if r['with_physics'] else 'n/a'} | {r['steps_per_s']:.0f} |"
+            for r in rows
+        ),
     ]
     (RESULTS / "env_speed.md").write_text("\n".join(lines) + "\n")
 

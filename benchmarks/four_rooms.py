@@ -23,13 +23,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import scipy.stats  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import scipy.stats
 
-from torchrl_esr.gridworld.agents import TabularIQL, TabularSR  # noqa: E402
-from torchrl_esr.gridworld.experiment import finetune, pretrain  # noqa: E402
-from torchrl_esr.gridworld.four_rooms import (  # noqa: E402
+from torchrl_esr.gridworld.agents import TabularIQL, TabularSR
+from torchrl_esr.gridworld.experiment import finetune, pretrain
+from torchrl_esr.gridworld.four_rooms import (
     GOAL_A,
     GOAL_B,
     FourRooms,
@@ -37,7 +37,7 @@ from torchrl_esr.gridworld.four_rooms import (  # noqa: E402
     collect_dataset,
     greedy_policy_is_optimal,
 )
-from torchrl_esr.gridworld.plot import draw_map, draw_policy, draw_values  # noqa: E402
+from torchrl_esr.gridworld.plot import draw_map, draw_policy, draw_values
 
 
 @dataclass(frozen=True)
@@ -77,15 +77,22 @@ def run_seed(s: Settings, seed: int, online_steps: int | None = None) -> dict:
     """
     env_a = FourRooms(GOAL_A, max_episode_steps=s.max_episode_steps)
     env_b = FourRooms(GOAL_B, max_episode_steps=s.max_episode_steps)
-    data: Transitions = collect_dataset(env_a, s.dataset_episodes, s.behaviour_epsilon,
-                                        np.random.default_rng(seed), s.start_probability)
+    data: Transitions = collect_dataset(
+        env_a, s.dataset_episodes, s.behaviour_epsilon, np.random.default_rng(seed), s.start_probability
+    )
     out = {"dataset_transitions": len(data)}
     for name, agent in make_agents(s, env_a.n_states, env_a.n_actions).items():
         pretrain(agent, data, s.offline_iterations)
         q_offline = agent.q_values().copy()
-        result = finetune(agent, env_b, np.random.default_rng(10_000 + seed),
-                          max_steps=online_steps or s.online_budget, epsilon=s.online_epsilon,
-                          batch_size=s.batch_size, stop_when_optimal=online_steps is None)
+        result = finetune(
+            agent,
+            env_b,
+            np.random.default_rng(10_000 + seed),
+            max_steps=online_steps or s.online_budget,
+            epsilon=s.online_epsilon,
+            batch_size=s.batch_size,
+            stop_when_optimal=online_steps is None,
+        )
         out[name] = {
             "offline_optimal_for_A": greedy_policy_is_optimal(env_a, q_offline),
             "steps_to_optimal": result.steps_to_optimal,
@@ -99,9 +106,14 @@ def summarise(steps: list[int | None], budget: int) -> dict:
     """Mean, std and Student-t 95% CI of steps-to-optimal, censored runs counted at ``budget``."""
     x = np.array([budget if v is None else v for v in steps], dtype=float)  # [seeds]
     half = scipy.stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
-    return {"mean": x.mean(), "std": x.std(ddof=1), "ci95": [x.mean() - half, x.mean() + half],
-            "median": float(np.median(x)), "censored": sum(v is None for v in steps),
-            "per_seed": steps}
+    return {
+        "mean": x.mean(),
+        "std": x.std(ddof=1),
+        "ci95": [x.mean() - half, x.mean() + half],
+        "median": float(np.median(x)),
+        "censored": sum(v is None for v in steps),
+        "per_seed": steps,
+    }
 
 
 def markdown(summary: dict, s: Settings, seeds: int, ratio: float, wall_s: float) -> str:
@@ -138,7 +150,8 @@ def markdown(summary: dict, s: Settings, seeds: int, ratio: float, wall_s: float
         "and exploration.",
         "",
         "Per seed (None = not optimal within the budget): "
-        + "; ".join(f"{name} {row['per_seed']}" for name, row in summary.items()) + ".",
+        + "; ".join(f"{name} {row['per_seed']}" for name, row in summary.items())
+        + ".",
         f"Settings: {json.dumps(s.__dict__)}. Wall time {wall_s:.1f} s.",
         "",
     ]
@@ -150,8 +163,10 @@ def figure(s: Settings, online_steps: int, path: Path) -> None:
     env_a, env_b = FourRooms(GOAL_A), FourRooms(GOAL_B)
     run = run_seed(s, seed=0, online_steps=online_steps)
     fig, axes = plt.subplots(2, 5, figsize=(15, 6.4))
-    rows = (("q_offline", env_a, None, "offline, goal A"),
-            ("q_online", env_b, env_a.goal_state, f"after {online_steps} online steps, goal B"))
+    rows = (
+        ("q_offline", env_a, None, "offline, goal A"),
+        ("q_online", env_b, env_a.goal_state, f"after {online_steps} online steps, goal B"),
+    )
     for ax_row, (key, env, old_goal, when) in zip(axes, rows):
         draw_map(ax_row[0], env, f"task: {when}", old_goal)
         for i, name in enumerate(("IQL", "SR")):
@@ -160,8 +175,10 @@ def figure(s: Settings, online_steps: int, path: Path) -> None:
             fig.colorbar(image, ax=ax_row[1 + 2 * i], fraction=0.046, pad=0.03)
             optimal = "optimal" if greedy_policy_is_optimal(env, q) else "not optimal"
             draw_policy(ax_row[2 + 2 * i], env, q, f"{name} greedy policy ({optimal})", old_goal)
-    fig.suptitle("Four rooms (seed 0): S start, G goal; top: pre-trained on A; "
-                 "bottom: fine-tuned online with the goal moved to B")
+    fig.suptitle(
+        "Four rooms (seed 0): S start, G goal; top: pre-trained on A; "
+        "bottom: fine-tuned online with the goal moved to B"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -171,10 +188,12 @@ def main() -> None:
     """Run the benchmark and write the results."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--budget", type=int, default=Settings.online_budget,
-                        help="online steps before a run counts as not optimal")
-    parser.add_argument("--figure-steps", type=int, default=1500,
-                        help="online steps shown in the bottom row of the figure")
+    parser.add_argument(
+        "--budget", type=int, default=Settings.online_budget, help="online steps before a run counts as not optimal"
+    )
+    parser.add_argument(
+        "--figure-steps", type=int, default=1500, help="online steps shown in the bottom row of the figure"
+    )
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
     if args.seeds < 2:
@@ -193,9 +212,15 @@ def main() -> None:
     table = markdown(summary, s, args.seeds, ratio, wall_s)
     print(table)
     (args.out / "four_rooms.md").write_text(table)
-    payload = {"settings": s.__dict__, "seeds": args.seeds, "figure_steps": args.figure_steps,
-               "ratio_iql_over_sr": ratio, "wall_s": wall_s, "methods": summary,
-               "dataset_transitions": [r["dataset_transitions"] for r in runs]}
+    payload = {
+        "settings": s.__dict__,
+        "seeds": args.seeds,
+        "figure_steps": args.figure_steps,
+        "ratio_iql_over_sr": ratio,
+        "wall_s": wall_s,
+        "methods": summary,
+        "dataset_transitions": [r["dataset_transitions"] for r in runs],
+    }
     (args.out / "four_rooms.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
 
 

@@ -37,6 +37,7 @@ Writes under ``--out`` (default ``benchmarks/results``):
 
 Nothing in the tables is typed in: they are computed from the runs' ``summary.json`` files.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,17 +53,17 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
+import numpy as np
+import yaml
 
-from torchrl_esr.report import (  # noqa: E402
+from torchrl_esr.report import (
     aggregate_curves,
     format_score_table,
     plot_aggregate_curves,
     score_summary,
 )
-from torchrl_esr.train.run_dir import RESUMABLE_CHANGES  # noqa: E402
-from torchrl_esr.train.run_dir import config_differences as run_config_differences  # noqa: E402
+from torchrl_esr.train.run_dir import RESUMABLE_CHANGES
+from torchrl_esr.train.run_dir import config_differences as run_config_differences
 
 REPO = Path(__file__).resolve().parents[1]
 RECIPE = REPO / "recipes" / "esr_o2o.py"
@@ -99,8 +100,13 @@ class Run:
     def overrides(self, scale: str, extra: Sequence[str]) -> list[str]:
         """The recipe's command-line overrides for this run (``extra`` last, so it wins)."""
         return [
-            f"env={self.env}", f"algo={self.algo}", f"scale={scale}", f"seed={self.seed}",
-            f"run_dir={self.path}", *BASE_OVERRIDES, *extra,
+            f"env={self.env}",
+            f"algo={self.algo}",
+            f"scale={scale}",
+            f"seed={self.seed}",
+            f"run_dir={self.path}",
+            *BASE_OVERRIDES,
+            *extra,
         ]
 
 
@@ -109,8 +115,12 @@ def plan(envs: Sequence[str], algos: Sequence[str], seeds: int, runs_dir: Path) 
     if seeds < 1:
         raise ValueError(f"--seeds must be >= 1; got {seeds}")
     runs_dir = Path(runs_dir).resolve()
-    return [Run(env, algo, seed, runs_dir / env / algo / f"seed{seed}")
-            for env in envs for algo in algos for seed in range(seeds)]
+    return [
+        Run(env, algo, seed, runs_dir / env / algo / f"seed{seed}")
+        for env in envs
+        for algo in algos
+        for seed in range(seeds)
+    ]
 
 
 # ------------------------------------------------------------------ running
@@ -137,7 +147,8 @@ def check_finished_run(run: Run, overrides: Sequence[str]) -> None:
     changed = config_differences(yaml.safe_load(config_file.read_text()), expected_config(overrides))
     if changed:
         raise RuntimeError(
-            f"The finished run {run.path} was made with other settings: " + "; ".join(changed)
+            f"The finished run {run.path} was made with other settings: "
+            + "; ".join(changed)
             + ". Use the settings it was made with, another --runs-dir, or delete the folder to run it again."
         )
 
@@ -149,12 +160,14 @@ def launch(overrides: Sequence[str], log_file: Path) -> int:
     with log_file.open("a") as log:
         log.write(f"$ {sys.executable} {RECIPE} {' '.join(overrides)}\n")
         log.flush()
-        return subprocess.run([sys.executable, str(RECIPE), *overrides], cwd=REPO, env=env,
-                              stdout=log, stderr=subprocess.STDOUT).returncode
+        return subprocess.run(
+            [sys.executable, str(RECIPE), *overrides], cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT
+        ).returncode
 
 
-def run_all(runs: Sequence[Run], scale: str, extra: Sequence[str],
-            launcher: Callable[[Sequence[str], Path], int] = launch) -> dict[str, list[str]]:
+def run_all(
+    runs: Sequence[Run], scale: str, extra: Sequence[str], launcher: Callable[[Sequence[str], Path], int] = launch
+) -> dict[str, list[str]]:
     """Run every run that has no ``summary.json`` yet; returns ``{"ran", "skipped", "failed"}`` labels."""
     outcome: dict[str, list[str]] = {"ran": [], "skipped": [], "failed": []}
     for index, run in enumerate(runs, start=1):
@@ -200,15 +213,20 @@ def read_runs(runs: Sequence[Run]) -> list[dict]:
         offline, online = summary["offline"], summary["online"]
         if online["score"] is None:
             raise ValueError(f"{run.summary_file} has no online evaluation; was finetune.frames 0?")
-        rows.append({
-            "env": run.env, "algo": run.algo, "seed": run.seed,
-            "offline": None if offline["score"] is None else run_score(offline["score"]),
-            "online": run_score(online["score"]),
-            "curve_steps": [int(step) for step, _ in online["evals"]],
-            "curve": [run_score(metrics) for _, metrics in online["evals"]],
-            "offline_seconds": offline["seconds"], "online_seconds": online["seconds"],
-            "process_seconds": summary["process_seconds"],
-        })
+        rows.append(
+            {
+                "env": run.env,
+                "algo": run.algo,
+                "seed": run.seed,
+                "offline": None if offline["score"] is None else run_score(offline["score"]),
+                "online": run_score(online["score"]),
+                "curve_steps": [int(step) for step, _ in online["evals"]],
+                "curve": [run_score(metrics) for _, metrics in online["evals"]],
+                "offline_seconds": offline["seconds"],
+                "online_seconds": online["seconds"],
+                "process_seconds": summary["process_seconds"],
+            }
+        )
     return rows
 
 
@@ -247,18 +265,23 @@ def curves_of(rows: Sequence[dict], env: str) -> tuple[np.ndarray, dict[str, np.
 
 
 def _per_run_table(rows: Sequence[dict]) -> str:
-    lines = ["| env | algo | seed | offline score | online score | online curve | offline s | online s | process s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| env | algo | seed | offline score | online score | online curve | offline s | online s | process s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
         curve = ", ".join(f"{v:.1f}" for v in r["curve"])
-        lines.append(f"| {r['env']} | {r['algo']} | {r['seed']} | {offline} | {r['online']:.1f} | {curve} | "
-                     f"{r['offline_seconds']:.0f} | {r['online_seconds']:.0f} | {r['process_seconds']:.0f} |")
+        lines.append(
+            f"| {r['env']} | {r['algo']} | {r['seed']} | {offline} | {r['online']:.1f} | {curve} | "
+            f"{r['offline_seconds']:.0f} | {r['online_seconds']:.0f} | {r['process_seconds']:.0f} |"
+        )
     return "\n".join(lines)
 
 
-def report(rows: Sequence[dict], settings: dict, out: Path, *, reps: int, wall_seconds: float,
-           missing: Sequence[str] = ()) -> tuple[str, dict]:
+def report(
+    rows: Sequence[dict], settings: dict, out: Path, *, reps: int, wall_seconds: float, missing: Sequence[str] = ()
+) -> tuple[str, dict]:
     """Aggregate ``rows`` (from :func:`read_runs`) and write ``reward_gap.{md,json}`` and the curves.
 
     Returns the Markdown text and the JSON dict that were written.
@@ -272,57 +295,74 @@ def report(rows: Sequence[dict], settings: dict, out: Path, *, reps: int, wall_s
     for env in final["envs"]:
         steps, curves = curves_of(rows, env)
         png = out / f"reward_gap.{env}.png"
-        plot_aggregate_curves(curves, steps, png, title=f"{env}: online fine-tuning on M_j",
-                              ylabel="IQM evaluation score", reps=reps)
+        plot_aggregate_curves(
+            curves, steps, png, title=f"{env}: online fine-tuning on M_j", ylabel="IQM evaluation score", reps=reps
+        )
         figures.append(png.name)
         curve_json[env] = {
             "steps": steps.tolist(),
-            "algos": {algo: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds}
-                      for algo, agg in aggregate_curves(curves, reps=reps).items()},
+            "algos": {
+                algo: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds}
+                for algo, agg in aggregate_curves(curves, reps=reps).items()
+            },
         }
     run_seconds = sum(r["process_seconds"] for r in rows)
-    data = {"settings": settings, "wall_seconds": wall_seconds, "sum_of_run_seconds": run_seconds,
-            "missing_runs": list(missing), "final": final, "area_under_curve": area,
-            "curves": curve_json, "runs": list(rows)}
+    data = {
+        "settings": settings,
+        "wall_seconds": wall_seconds,
+        "sum_of_run_seconds": run_seconds,
+        "missing_runs": list(missing),
+        "final": final,
+        "area_under_curve": area,
+        "curves": curve_json,
+        "runs": list(rows),
+    }
     (out / "reward_gap.json").write_text(json.dumps(data, indent=2))
 
     command = "python benchmarks/reward_gap.py " + " ".join(settings["argv"])
-    text = "\n".join([
-        f"# Reward gap: offline score on M_i → online score on M_j (scale={settings['scale']})",
-        "",
-        f"`{command.strip()}`; score = evaluation `score` where the family has one, else `return`.",
-        "",
-        format_score_table(final),
-        "",
-        "## Online score averaged over the online evaluations (area under the learning curve)",
-        "",
-        format_score_table(area),
-        "",
-        *[f"![learning curves]({name})" for name in figures],
-        "",
-        "## Runs",
-        "",
-        _per_run_table(rows),
-        "",
-        f"Missing runs (failed or not run): {', '.join(missing) if missing else 'none'}.",
-        f"Wall time of this invocation: {wall_seconds:.0f} s; sum of the runs' process times: {run_seconds:.0f} s"
-        f" ({run_seconds / 3600:.2f} h).",
-        "",
-    ])
+    text = "\n".join(
+        [
+            f"# Reward gap: offline score on M_i → online score on M_j (scale={settings['scale']})",
+            "",
+            f"`{command.strip()}`; score = evaluation `score` where the family has one, else `return`.",
+            "",
+            format_score_table(final),
+            "",
+            "## Online score averaged over the online evaluations (area under the learning curve)",
+            "",
+            format_score_table(area),
+            "",
+            *[f"![learning curves]({name})" for name in figures],
+            "",
+            "## Runs",
+            "",
+            _per_run_table(rows),
+            "",
+            f"Missing runs (failed or not run): {', '.join(missing) if missing else 'none'}.",
+            f"Wall time of this invocation: {wall_seconds:.0f} s; sum of the runs' process times: {run_seconds:.0f} s"
+            f" ({run_seconds / 3600:.2f} h).",
+            "",
+        ]
+    )
     (out / "reward_gap.md").write_text(text)
     return text, data
 
 
 # ------------------------------------------------------------------ command line
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--envs", nargs="+", default=["reacher"], help="env pairs (recipes/config/env)")
-    parser.add_argument("--algos", nargs="+", default=None,
-                        help=f"methods (recipes/config/algo); default {' '.join(DEFAULT_ALGOS)}")
+    parser.add_argument(
+        "--algos", nargs="+", default=None, help=f"methods (recipes/config/algo); default {' '.join(DEFAULT_ALGOS)}"
+    )
     parser.add_argument("--seeds", type=int, default=None, help=f"seeds 0..N-1; default {DEFAULT_SEEDS}")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"{QUICK_SEEDS} seeds, {' and '.join(QUICK_ALGOS)} only (unless --seeds/--algos say otherwise)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"{QUICK_SEEDS} seeds, {' and '.join(QUICK_ALGOS)} only (unless --seeds/--algos say otherwise)",
+    )
     parser.add_argument("--scale", default="small", help="recipe scale: demo | small | paper")
     parser.add_argument("--extra", nargs="+", default=[], metavar="KEY=VALUE", help="overrides passed to every run")
     parser.add_argument("--runs-dir", type=Path, default=REPO / "benchmarks" / "results" / "reward_gap_runs")
@@ -348,15 +388,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = read_runs(runs)
     finished = {f"{r['env']}/{r['algo']}/seed{r['seed']}" for r in rows}
     missing = [run.label for run in runs if run.label not in finished]
-    settings = {"argv": argv, "envs": args.envs, "algos": args.algos, "seeds": args.seeds, "scale": args.scale,
-                "extra": args.extra, "base_overrides": list(BASE_OVERRIDES), "runs_dir": str(args.runs_dir),
-                "ran": outcome["ran"], "skipped": outcome["skipped"], "failed": outcome["failed"]}
+    settings = {
+        "argv": argv,
+        "envs": args.envs,
+        "algos": args.algos,
+        "seeds": args.seeds,
+        "scale": args.scale,
+        "extra": args.extra,
+        "base_overrides": list(BASE_OVERRIDES),
+        "runs_dir": str(args.runs_dir),
+        "ran": outcome["ran"],
+        "skipped": outcome["skipped"],
+        "failed": outcome["failed"],
+    }
     wall = time.perf_counter() - started
     text, _ = report(rows, settings, args.out, reps=args.reps, wall_seconds=wall, missing=missing)
     print(text)
     wall = time.perf_counter() - started
-    print(f"total wall time: {wall:.0f} s ({wall / 60:.1f} min); "
-          f"{len(outcome['ran'])} ran, {len(outcome['skipped'])} skipped, {len(missing)} missing")
+    print(
+        f"total wall time: {wall:.0f} s ({wall / 60:.1f} min); "
+        f"{len(outcome['ran'])} ran, {len(outcome['skipped'])} skipped, {len(missing)} missing"
+    )
     return 1 if missing else 0
 
 

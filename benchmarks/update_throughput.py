@@ -30,6 +30,7 @@ of forward and backward; elementwise ops, LayerNorm and Adam count zero), and th
 achieved FLOP/s is divided by the median matmul peak. Results go to
 ``<out>/update_throughput.json`` and ``.md``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -129,7 +130,12 @@ def make_loss(config: Config, observation_dim: int, action_dim: int, num_members
     elif config.algo in ("redq", "sac"):
         actor = make_actor(observation_dim, action_spec, (hidden, hidden))
         critic = ValueOperator(
-            MLP(in_features=observation_dim + action_dim, out_features=1, num_cells=[hidden, hidden], activation_class=nn.ReLU),
+            MLP(
+                in_features=observation_dim + action_dim,
+                out_features=1,
+                num_cells=[hidden, hidden],
+                activation_class=nn.ReLU,
+            ),
             in_keys=["observation", "action"],
         )
         loss_class = REDQLoss if config.algo == "redq" else SACLoss
@@ -289,7 +295,7 @@ def measure_group(
             try:
                 row["compile_max_abs_diff"] = compile_update(update, batch)
                 update(batch)  # compiles forward and backward graphs
-            except Exception as error:  # noqa: BLE001 -- any compiler failure is a result to record
+            except Exception as error:
                 row["compile_error"] = f"{type(error).__name__}: {str(error).splitlines()[0][:300]}"
                 print(f"  {env} n={num_members} {config.name}: compile failed: {row['compile_error']}")
                 continue
@@ -303,7 +309,7 @@ def measure_group(
         row["samples_s"] = []
     jobs = [*timed, None]  # None: the matmul peak
     for r in range(rounds):
-        for job in jobs[r % len(jobs):] + jobs[: r % len(jobs)]:
+        for job in jobs[r % len(jobs) :] + jobs[: r % len(jobs)]:
             if job is None:
                 peak.measure()
                 continue
@@ -341,8 +347,18 @@ def check_targets(rows: list[dict]) -> list[dict]:
         best = max((at[c] for c in ("esr", COMPILED_CONFIG.name) if c in at), key=lambda r: r["peak_fraction"])
         for name, value, threshold, met in (
             (f"ESR time / REDQ time at n={n}", esr_s / redq_s, MAX_ESR_OVER_REDQ, esr_s / redq_s <= MAX_ESR_OVER_REDQ),
-            (f"loop time / vectorised time at n={n}", loop_s / esr_s, MIN_LOOP_OVER_VECTORISED, loop_s / esr_s >= MIN_LOOP_OVER_VECTORISED),
-            (f"ESR fraction of matmul peak at n={n} ({best['config']})", best["peak_fraction"], MIN_PEAK_FRACTION, best["peak_fraction"] >= MIN_PEAK_FRACTION),
+            (
+                f"loop time / vectorised time at n={n}",
+                loop_s / esr_s,
+                MIN_LOOP_OVER_VECTORISED,
+                loop_s / esr_s >= MIN_LOOP_OVER_VECTORISED,
+            ),
+            (
+                f"ESR fraction of matmul peak at n={n} ({best['config']})",
+                best["peak_fraction"],
+                MIN_PEAK_FRACTION,
+                best["peak_fraction"] >= MIN_PEAK_FRACTION,
+            ),
         ):
             targets.append({"env": env, "name": name, "value": value, "threshold": threshold, "met": bool(met)})
     return targets
@@ -395,7 +411,9 @@ def markdown(report: dict) -> str:
     lines += ["", "### Targets (CPU build)", ""]
     for t in report["targets"]:
         sign = "<=" if t["name"].startswith("ESR time") else ">="
-        verdict = "met" if t["met"] else f"missed by {abs(t['value'] - t['threshold']) / t['threshold']:.0%} of the threshold"
+        verdict = (
+            "met" if t["met"] else f"missed by {abs(t['value'] - t['threshold']) / t['threshold']:.0%} of the threshold"
+        )
         value = f"{100 * t['value']:.0f}%" if "peak" in t["name"] else f"{t['value']:.2f}"
         threshold = f"{100 * t['threshold']:.0f}%" if "peak" in t["name"] else f"{t['threshold']}"
         lines.append(f"- {t['env']}: {t['name']} = {value} (target {sign} {threshold}): **{verdict}**")
@@ -409,33 +427,53 @@ def markdown(report: dict) -> str:
 def print_table(report: dict) -> None:
     """A compact console table: updates/s per config and the headline ratios."""
     names = [c.name for c in EAGER_CONFIGS] + [COMPILED_CONFIG.name]
-    print(f"\n{'env':10s} {'n':>3s} " + " ".join(f"{c:>13s}" for c in names) + f" {'xREDQ':>6s} {'loop/vec':>8s} {'%peak':>6s}")
+    print(
+        f"\n{'env':10s} {'n':>3s} "
+        + " ".join(f"{c:>13s}" for c in names)
+        + f" {'xREDQ':>6s} {'loop/vec':>8s} {'%peak':>6s}"
+    )
     for env in dict.fromkeys(r["env"] for r in report["results"]):
         for n in sorted({r["num_members"] for r in report["results"] if r["env"] == env}):
             at = {r["config"]: r for r in report["results"] if r["env"] == env and r["num_members"] == n}
-            cells = [f"{at[c]['updates_per_s']:13.1f}" if c in at and "updates_per_s" in at[c] else f"{'-':>13s}" for c in names]
+            cells = [
+                f"{at[c]['updates_per_s']:13.1f}" if c in at and "updates_per_s" in at[c] else f"{'-':>13s}"
+                for c in names
+            ]
             esr = at["esr"]
             print(
-                f"{env:10s} {n:3d} " + " ".join(cells)
+                f"{env:10s} {n:3d} "
+                + " ".join(cells)
                 + f" {esr['seconds_per_update'] / at['redq']['seconds_per_update']:6.2f}"
                 + f" {at['esr_loop']['seconds_per_update'] / esr['seconds_per_update']:8.2f}"
                 + f" {100 * esr['peak_fraction']:5.0f}%"
             )
     print(f"matmul peak: {report['peak_flops'] / 1e9:.1f} GFLOP/s")
     for t in report["targets"]:
-        print(f"{t['env']:10s} {t['name']}: {t['value']:.3f} (target {t['threshold']}) -> {'met' if t['met'] else 'MISSED'}")
+        print(
+            f"{t['env']:10s} {t['name']}: {t['value']:.3f} (target {t['threshold']}) -> {'met' if t['met'] else 'MISSED'}"
+        )
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
-    parser.add_argument("--threads", type=int, default=torch.get_num_threads(), help="intra-op CPU threads (default: all)")
-    parser.add_argument("--quick", action="store_true", help=f"n in {QUICK_MEMBERS}, fewer rounds, compile only the first env's largest n")
+    parser.add_argument(
+        "--threads", type=int, default=torch.get_num_threads(), help="intra-op CPU threads (default: all)"
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"n in {QUICK_MEMBERS}, fewer rounds, compile only the first env's largest n",
+    )
     parser.add_argument("--members", type=int, nargs="+", help=f"ensemble sizes (default {MEMBERS})")
     parser.add_argument("--envs", nargs="+", choices=tuple(ENVS), default=list(ENVS))
-    parser.add_argument("--compile", choices=COMPILE_MODES, help="where to time torch.compile (about a minute of compiling "
-                        "each on CPU): every (env, n), each env's largest n, the first env's largest n, or nowhere "
-                        "(default: largest; first with --quick)")
+    parser.add_argument(
+        "--compile",
+        choices=COMPILE_MODES,
+        help="where to time torch.compile (about a minute of compiling "
+        "each on CPU): every (env, n), each env's largest n, the first env's largest n, or nowhere "
+        "(default: largest; first with --quick)",
+    )
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     return parser.parse_args(argv)
 
@@ -458,29 +496,51 @@ def run(args: argparse.Namespace) -> dict:
     for env in args.envs:
         for n in members:
             largest = n == max(members)
-            compiled = {"all": True, "largest": largest, "first": largest and env == args.envs[0], "none": False}[compile_mode]
+            compiled = {"all": True, "largest": largest, "first": largest and env == args.envs[0], "none": False}[
+                compile_mode
+            ]
             configs = [*EAGER_CONFIGS, COMPILED_CONFIG] if compiled else list(EAGER_CONFIGS)
             start = time.perf_counter()
             rows += measure_group(
-                env, n, configs, peak, device, warmup=warmup, rounds=rounds, seconds_per_sample=seconds_per_sample,
-                hidden=HIDDEN, batch_size=BATCH_SIZE,
+                env,
+                n,
+                configs,
+                peak,
+                device,
+                warmup=warmup,
+                rounds=rounds,
+                seconds_per_sample=seconds_per_sample,
+                hidden=HIDDEN,
+                batch_size=BATCH_SIZE,
             )
             print(f"{env} n={n}: {time.perf_counter() - start:.0f} s", flush=True)
     peak_flops = statistics.median(peak.samples)
     add_derived(rows, peak_flops)
     command = "python benchmarks/update_throughput.py" + (f" --device {args.device}" if args.device != "cpu" else "")
     command += f" --threads {args.threads}" + (" --quick" if args.quick else "")
-    command += (f" --members {' '.join(map(str, args.members))}" if args.members else "") + (f" --compile {args.compile}" if args.compile else "")
+    command += (f" --members {' '.join(map(str, args.members))}" if args.members else "") + (
+        f" --compile {args.compile}" if args.compile else ""
+    )
     command += f" --envs {' '.join(args.envs)}" if list(args.envs) != list(ENVS) else ""
     return {
         "settings": {
-            "device": str(device), "threads": args.threads, "quick": args.quick, "members": list(members),
-            "compile": compile_mode, "batch_size": BATCH_SIZE, "hidden": HIDDEN, "warmup": warmup, "rounds": rounds,
+            "device": str(device),
+            "threads": args.threads,
+            "quick": args.quick,
+            "members": list(members),
+            "compile": compile_mode,
+            "batch_size": BATCH_SIZE,
+            "hidden": HIDDEN,
+            "warmup": warmup,
+            "rounds": rounds,
             "command": command,
         },
         "machine": {
-            "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "python": platform.python_version(),
-            "torch": torch.__version__, "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
+            "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         },
         "peak_flops": peak_flops,
         "peak_matmul_size": peak.size,

@@ -32,8 +32,16 @@ def main(cfg: DictConfig) -> None:
     if family != "metaworld":
         kwargs["settings"] = TD3Settings(**kwargs.pop("td3"))
     paths = collect_levels(
-        family, task, cfg.frames, cfg.seed, cfg.root,
-        version=cfg.version, namespace=cfg.namespace, overwrite=cfg.overwrite, progress=cfg.progress, **kwargs,
+        family,
+        task,
+        cfg.frames,
+        cfg.seed,
+        cfg.root,
+        version=cfg.version,
+        namespace=cfg.namespace,
+        overwrite=cfg.overwrite,
+        progress=cfg.progress,
+        **kwargs,
     )
     for level in wanted:
         print(f"{level}: {paths[level]}")

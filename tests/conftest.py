@@ -1,11 +1,12 @@
 """Test-wide settings: one thread (the CI machine has two cores) and quiet TorchRL warnings."""
+
 import os
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RL_WARNINGS", "False")
 
-import pytest  # noqa: E402
-import torch  # noqa: E402
+import pytest
+import torch
 
 torch.set_num_threads(1)
 

@@ -1,4 +1,5 @@
 """torchrl_esr: ESR-O2O (ensemble successor representations for offline-to-online RL) for TorchRL."""
+
 from torchrl_esr.modules import (
     BasicFeature,
     ESRNetworks,

@@ -1,4 +1,5 @@
 """Shared fixtures: the benchmark scripts, imported as modules (benchmarks/ is not a package)."""
+
 import importlib.util
 import sys
 from pathlib import Path

@@ -1,4 +1,5 @@
 """benchmarks/reward_gap.py: aggregation of known scores, skipping and resuming runs, one tiny real benchmark."""
+
 from __future__ import annotations
 
 import json
@@ -12,11 +13,23 @@ from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 
 TINY = [
-    "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
-    "pretrain.steps=20", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
-    "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames=1000", "finetune.frames_per_batch=250",
-    "finetune.segment_episodes=1", "finetune.eval_every=500", "finetune.updates_per_frame=0.1",
-    "eval.episodes=1", "threads=1",
+    "network.num_members=2",
+    "network.sf_cells=[16]",
+    "network.head_cells=[16]",
+    "network.actor_cells=[16]",
+    "pretrain.steps=20",
+    "pretrain.eval_every=20",
+    "pretrain.checkpoint_every=20",
+    "pretrain.log_every=10",
+    "pretrain.batch_size=32",
+    "finetune.batch_size=32",
+    "finetune.frames=1000",
+    "finetune.frames_per_batch=250",
+    "finetune.segment_episodes=1",
+    "finetune.eval_every=500",
+    "finetune.updates_per_frame=0.1",
+    "eval.episodes=1",
+    "threads=1",
 ]
 REPS = 200
 
@@ -29,10 +42,16 @@ def rg(load_benchmark):
 def fake_summary(offline: float | None, curve: list[float], steps=(500, 1000)) -> dict:
     """A summary.json of the recipe's layout with the given offline score and online curve."""
     return {
-        "offline": {"score": None if offline is None else {"return": offline, "return_std": 0.0},
-                    "evals": [] if offline is None else [[20, {"return": offline}]], "seconds": 3.0},
-        "online": {"score": {"return": curve[-1], "return_std": 0.0},
-                   "evals": [[s, {"return": v}] for s, v in zip(steps, curve)], "seconds": 7.0},
+        "offline": {
+            "score": None if offline is None else {"return": offline, "return_std": 0.0},
+            "evals": [] if offline is None else [[20, {"return": offline}]],
+            "seconds": 3.0,
+        },
+        "online": {
+            "score": {"return": curve[-1], "return_std": 0.0},
+            "evals": [[s, {"return": v}] for s, v in zip(steps, curve)],
+            "seconds": 7.0,
+        },
         "process_seconds": 12.0,
     }
 
@@ -113,7 +132,7 @@ def test_finished_runs_are_skipped_and_interrupted_ones_resumed(rg, tmp_path):
 
     outcome = rg.run_all([finished, interrupted, new], "small", TINY, launcher=launcher)
     assert outcome == {"ran": [interrupted.label, new.label], "skipped": [finished.label], "failed": []}
-    assert calls == [interrupted.overrides("small", TINY) + ["resume=true"], new.overrides("small", TINY)]
+    assert calls == [[*interrupted.overrides("small", TINY), "resume=true"], new.overrides("small", TINY)]
     assert calls[1][:4] == ["env=reacher", "algo=esr", "scale=small", "seed=2"] and calls[1][-1] == "threads=1"
 
 
@@ -166,15 +185,29 @@ def minari_root(tmp_path_factory):
 
 @pytest.mark.slow
 def test_tiny_benchmark_end_to_end_then_nothing_to_rerun(rg, minari_root, tmp_path, capsys):
-    argv = ["--algos", "esr", "--seeds", "2", "--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out"),
-            "--reps", str(REPS), "--extra", f"dataset.root={minari_root}", *TINY]
+    argv = [
+        "--algos",
+        "esr",
+        "--seeds",
+        "2",
+        "--runs-dir",
+        str(tmp_path / "runs"),
+        "--out",
+        str(tmp_path / "out"),
+        "--reps",
+        str(REPS),
+        "--extra",
+        f"dataset.root={minari_root}",
+        *TINY,
+    ]
     assert rg.main(argv) == 0
     first = capsys.readouterr().out
     assert "[1/2] reacher/esr/seed0: done" in first and "[2/2] reacher/esr/seed1: done" in first
 
     data = json.loads((tmp_path / "out" / "reward_gap.json").read_text())
-    summaries = [json.loads((tmp_path / "runs" / "reacher" / "esr" / f"seed{s}" / "summary.json").read_text())
-                 for s in (0, 1)]
+    summaries = [
+        json.loads((tmp_path / "runs" / "reacher" / "esr" / f"seed{s}" / "summary.json").read_text()) for s in (0, 1)
+    ]
     online = [s["online"]["score"]["return"] for s in summaries]
     offline = [s["offline"]["score"]["return"] for s in summaries]
     cell = data["final"]["algos"]["esr"]["envs"]["reacher"]

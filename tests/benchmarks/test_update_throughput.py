@@ -1,4 +1,5 @@
 """benchmarks/update_throughput.py at minute sizes: FLOP counting, timing rows, targets, the written files."""
+
 from __future__ import annotations
 
 import json
@@ -46,7 +47,9 @@ def test_update_changes_parameters_and_targets(ut):
 def test_measure_group_rows(ut):
     peak = ut.MatmulPeak(CPU, size=32)
     configs = [ut.Config("esr", "esr"), ut.Config("redq", "redq")]
-    rows = ut.measure_group("walker", 2, configs, peak, CPU, warmup=1, rounds=3, seconds_per_sample=0.0, hidden=8, batch_size=8)
+    rows = ut.measure_group(
+        "walker", 2, configs, peak, CPU, warmup=1, rounds=3, seconds_per_sample=0.0, hidden=8, batch_size=8
+    )
     assert [r["config"] for r in rows] == ["esr", "redq"]
     assert len(peak.samples) == 3  # one matmul sample per round, interleaved
     for row in rows:
@@ -61,19 +64,37 @@ def test_compile_failure_is_recorded_not_raised(ut, monkeypatch):
 
     monkeypatch.setattr(ut, "compile_update", failing_compile)
     peak = ut.MatmulPeak(CPU, size=32)
-    rows = ut.measure_group("walker", 1, [ut.COMPILED_CONFIG], peak, CPU, warmup=1, rounds=1, seconds_per_sample=0.0, hidden=8, batch_size=8)
-    assert rows == [{"env": "walker", "num_members": 1, "config": "esr_compiled", "compile_error": "RuntimeError: inductor exploded"}]
+    rows = ut.measure_group(
+        "walker", 1, [ut.COMPILED_CONFIG], peak, CPU, warmup=1, rounds=1, seconds_per_sample=0.0, hidden=8, batch_size=8
+    )
+    assert rows == [
+        {
+            "env": "walker",
+            "num_members": 1,
+            "config": "esr_compiled",
+            "compile_error": "RuntimeError: inductor exploded",
+        }
+    ]
 
 
 def _row(config, n, seconds, flops=None):
-    row = {"env": "walker", "num_members": n, "config": config, "seconds_per_update": seconds, "updates_per_s": 1 / seconds}
+    row = {
+        "env": "walker",
+        "num_members": n,
+        "config": config,
+        "seconds_per_update": seconds,
+        "updates_per_s": 1 / seconds,
+    }
     return row if flops is None else {**row, "flops_per_update": flops}
 
 
 def test_derived_numbers_and_targets(ut):
     rows = [
-        _row("esr", 1, 0.01, 1e9), _row("esr", 10, 0.04, 8e9),
-        _row("esr_loop", 10, 0.08, 8e9), _row("redq", 1, 0.01, 1e9), _row("redq", 10, 0.02, 4e9),
+        _row("esr", 1, 0.01, 1e9),
+        _row("esr", 10, 0.04, 8e9),
+        _row("esr_loop", 10, 0.08, 8e9),
+        _row("redq", 1, 0.01, 1e9),
+        _row("redq", 10, 0.02, 4e9),
         _row("esr_compiled", 10, 0.05),
     ]
     ut.add_derived(rows, peak_flops=400e9)
@@ -84,7 +105,10 @@ def test_derived_numbers_and_targets(ut):
     assert rows[-1]["peak_fraction"] == pytest.approx(8e9 * 20 / 400e9)
     targets = {t["name"].split(" at ")[0]: t for t in ut.check_targets(rows)}
     assert targets["ESR time / REDQ time"]["value"] == pytest.approx(2.0) and not targets["ESR time / REDQ time"]["met"]
-    assert targets["loop time / vectorised time"]["value"] == pytest.approx(2.0) and targets["loop time / vectorised time"]["met"]
+    assert (
+        targets["loop time / vectorised time"]["value"] == pytest.approx(2.0)
+        and targets["loop time / vectorised time"]["met"]
+    )
     peak_target = next(t for t in ut.check_targets(rows) if "peak" in t["name"])
     assert peak_target["met"] and "(esr)" in peak_target["name"]  # eager beats compiled here
 
@@ -93,7 +117,22 @@ def test_main_writes_json_and_markdown(ut, monkeypatch, tmp_path):
     monkeypatch.setattr(ut, "HIDDEN", 8)
     monkeypatch.setattr(ut, "BATCH_SIZE", 8)
     monkeypatch.setattr(ut, "PEAK_SIZE_CPU", 64)
-    report = ut.main(["--quick", "--threads", "1", "--members", "1", "2", "--envs", "walker", "--compile", "none", "--out", str(tmp_path)])
+    report = ut.main(
+        [
+            "--quick",
+            "--threads",
+            "1",
+            "--members",
+            "1",
+            "2",
+            "--envs",
+            "walker",
+            "--compile",
+            "none",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     written = json.loads((tmp_path / "update_throughput.json").read_text())
     assert written["settings"]["hidden"] == 8 and written["settings"]["members"] == [1, 2]
     assert {(r["num_members"], r["config"]) for r in written["results"]} == {

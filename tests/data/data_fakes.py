@@ -73,4 +73,3 @@ def write_d4rl(path, *, n=10, timeouts_at=(4,), terminals_at=(2,), obs_dim=3, ac
         for key, value in arrays.items():
             file.create_dataset(key, data=value)
     return arrays
-

@@ -36,7 +36,9 @@ def test_nan_is_reported_with_count_and_first_location(episodes, minari_root):
     episodes["observation"][6, 1] = float("inf")  # a state: also row 5's next observation
     episodes["next", "observation"][5, 1] = float("inf")
     write_dataset("esr/bad/nan-v0", episodes)
-    with pytest.raises(DatasetError, match=r"2 of 7 transitions .*'next/reward': 1.*first is at row 5 \(episode 1\).*drop_invalid=True"):
+    with pytest.raises(
+        DatasetError, match=r"2 of 7 transitions .*'next/reward': 1.*first is at row 5 \(episode 1\).*drop_invalid=True"
+    ):
         load_dataset("esr/bad/nan-v0")
     with pytest.warns(UserWarning, match="dropping those transitions"):
         ds = load_dataset("esr/bad/nan-v0", drop_invalid=True)

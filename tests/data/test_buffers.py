@@ -106,8 +106,15 @@ def test_relabeled_mode_recomputes_offline_rewards_from_next_physics():
     offline_rows = batch[:32]  # the offline part comes first
     assert (offline_rows["next", "reward"] > 5).all() and (batch[32:]["next", "reward"] == 1).all()
     # each offline reward is the relabelled reward of the row with that next observation
-    expected = dict(zip(map(tuple, ds.data["next", "observation"].tolist()), (ds.data["next", "physics"][:, 0] + 10).float().tolist()))
-    for obs, r in zip(offline_rows["next", "observation"].tolist(), offline_rows["next", "reward"].squeeze(-1).tolist()):
+    expected = dict(
+        zip(
+            map(tuple, ds.data["next", "observation"].tolist()),
+            (ds.data["next", "physics"][:, 0] + 10).float().tolist(),
+        )
+    )
+    for obs, r in zip(
+        offline_rows["next", "observation"].tolist(), offline_rows["next", "reward"].squeeze(-1).tolist()
+    ):
         assert r == pytest.approx(expected[tuple(obs)], abs=0)
     assert (ds.data["next", "reward"] == 0).all()  # the dataset itself is not modified
 
@@ -116,7 +123,9 @@ def test_relabeled_needs_physics():
     ds = offline_dataset()
     ds.data = ds.data.exclude("physics", ("next", "physics"))
     with pytest.raises(DatasetError, match="stores no physics state"):
-        make_finetune_buffer("relabeled", make_online_buffer(10, 2), ds, batch_size=2, relabel=("reacher", "bottom_left"))
+        make_finetune_buffer(
+            "relabeled", make_online_buffer(10, 2), ds, batch_size=2, relabel=("reacher", "bottom_left")
+        )
 
 
 def test_bad_mode_and_missing_offline_data():
@@ -146,7 +155,9 @@ def test_relabeled_with_task_pair_matches_live_rewards_of_the_online_task():
     data = roll_i.select(*TRANSITION_KEYS, "physics", ("next", "physics"))
     data["episode"] = torch.zeros(60, dtype=torch.long)
     ds = OfflineDataset.from_transitions(data, dataset_id="reacher-top_left")
-    buffer = make_finetune_buffer("relabeled", make_online_buffer(10, 60), ds, batch_size=60, relabel=("reacher", "bottom_left"))
+    buffer = make_finetune_buffer(
+        "relabeled", make_online_buffer(10, 60), ds, batch_size=60, relabel=("reacher", "bottom_left")
+    )
     batch = buffer.sample()  # all offline: the online buffer is empty
     live = dict(zip(map(tuple, roll_j["next", "observation"].tolist()), roll_j["next", "reward"].squeeze(-1).tolist()))
     for obs, r in zip(batch["next", "observation"].tolist(), batch["next", "reward"].squeeze(-1).tolist()):

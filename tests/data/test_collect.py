@@ -27,8 +27,15 @@ def test_dataset_ids():
 def reacher_levels(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
     paths = collect_levels(
-        "reacher", "top_left", FRAMES, seed=0, root=root, settings=TINY,
-        rollout_episodes=1, num_snapshots=2, progress=False,
+        "reacher",
+        "top_left",
+        FRAMES,
+        seed=0,
+        root=root,
+        settings=TINY,
+        rollout_episodes=1,
+        num_snapshots=2,
+        progress=False,
     )
     return root, paths, {level: load_dataset(path) for level, path in paths.items()}
 
@@ -47,7 +54,9 @@ def test_tiny_budget_gives_four_consistent_levels(reacher_levels):
     for level in LEVELS:
         meta = ds[level].metadata
         assert meta["level"] == level and meta["transitions"] == len(ds[level])
-        np.testing.assert_allclose(meta["mean_return"], episode_returns(ds[level].data).mean() if meta["episodes"] else np.nan)
+        np.testing.assert_allclose(
+            meta["mean_return"], episode_returns(ds[level].data).mean() if meta["episodes"] else np.nan
+        )
     if ds["medium"].metadata["medium_below_expert"]:
         assert ds["expert"].metadata["mean_return"] >= ds["medium"].metadata["mean_return"]
     assert ds["replay"].data["physics"].dtype == torch.float64

@@ -6,8 +6,7 @@ import scipy.optimize
 import torch
 from dm_control.manipulation.shared import workspaces
 
-from torchrl_esr.envs import FAMILIES, env_dims, episode_length, make_env
-from torchrl_esr.envs import dmc
+from torchrl_esr.envs import FAMILIES, dmc, env_dims, episode_length, make_env
 from torchrl_esr.envs.dmc import jaco, reacher
 
 DMC_TASKS = [(family, task) for family in dmc.DOMAINS for task in FAMILIES[family]]

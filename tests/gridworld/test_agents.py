@@ -26,8 +26,7 @@ def _all_pairs(env: FourRooms) -> Transitions:
 def test_td_sr_converges_to_closed_form(policy_name):
     env, gamma = FourRooms(GOAL_A), 0.9
     rng = np.random.default_rng(0)
-    policy = (np.full((68, 4), 0.25) if policy_name == "uniform"
-              else rng.dirichlet(np.ones(4), size=68))  # [S, A]
+    policy = np.full((68, 4), 0.25) if policy_name == "uniform" else rng.dirichlet(np.ones(4), size=68)  # [S, A]
     p = env.transition_matrix()  # [S, A, S]
     p_pi = np.einsum("sa,sak->sk", policy, p)  # [S, S]
     exact = np.linalg.inv(np.eye(68) - gamma * p_pi)  # [S, S]
@@ -53,8 +52,9 @@ def test_sr_reward_weights_and_q_are_linear():
 
 def test_sr_terminal_target_counts_goal_once():
     # one terminal transition 0 -> 1: M(0, a) = e_0 + gamma e_1 at convergence
-    batch = Transitions(np.array([0]), np.array([1]), np.array([1.0]), np.array([1]),
-                        np.array([True]), np.array([False]))
+    batch = Transitions(
+        np.array([0]), np.array([1]), np.array([1.0]), np.array([1]), np.array([True]), np.array([False])
+    )
     sr = TabularSR(2, 2, gamma=0.9, lr=1.0)
     sr.update(batch)
     np.testing.assert_allclose(sr.m[0, 1], [1.0, 0.9])

@@ -26,7 +26,7 @@ def test_map_has_four_4x4_rooms_and_four_doorways(env):
     assert env.n_states == 4 * 16 + 4
     for r0 in (0, 5):
         for c0 in (0, 5):
-            assert env.free[r0:r0 + 4, c0:c0 + 4].all()
+            assert env.free[r0 : r0 + 4, c0 : c0 + 4].all()
     wall_cross = np.zeros((9, 9), dtype=bool)
     wall_cross[4, :] = wall_cross[:, 4] = True
     assert sorted(map(tuple, np.argwhere(wall_cross & env.free))) == sorted(DOORWAYS)

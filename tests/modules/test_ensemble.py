@@ -99,8 +99,13 @@ def test_unknown_options_are_rejected_with_the_valid_choices():
 )
 def test_factory_sizes_come_from_the_specs(ensemble, n, psi_members, heads):
     nets = make_esr_networks(
-        *specs_from_dims(7, 3), num_members=n, ensemble=ensemble, feature="observation_action",
-        sf_cells=(8,), head_cells=(8,), actor_cells=(8,),
+        *specs_from_dims(7, 3),
+        num_members=n,
+        ensemble=ensemble,
+        feature="observation_action",
+        sf_cells=(8,),
+        head_cells=(8,),
+        actor_cells=(8,),
     )
     assert nets.successor_features.num_members == psi_members
     assert nets.qvalue.num_members == heads

@@ -1,4 +1,5 @@
 """AWACLoss: keys, shapes, gradient isolation, hand-computed weights and targets, key remapping."""
+
 from __future__ import annotations
 
 import math
@@ -7,7 +8,6 @@ import pytest
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
-
 from torchrl.data import Bounded
 from torchrl.modules import MLP, NormalParamExtractor, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SoftUpdate

@@ -1,11 +1,11 @@
 """CalQLLoss and discounted_returns_to_go: hand-computed bound and returns, CQL equivalence, keys, gradients."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
 import torch
-
 from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import CQLLoss, SoftUpdate
 

@@ -1,4 +1,5 @@
 """ESRLoss, tested the way TorchRL tests its objectives (test/objectives/test_iql.py upstream)."""
+
 import numpy as np
 import pytest
 import torch
@@ -14,8 +15,14 @@ OBS, ACT = 3, 2
 
 def make_loss(n=4, ensemble="full", head="mlp", feature="observation", **kwargs):
     nets = make_esr_networks(
-        *specs_from_dims(OBS, ACT), num_members=n, ensemble=ensemble, head=head, feature=feature,
-        sf_cells=(16,), head_cells=(16,), actor_cells=(16,),
+        *specs_from_dims(OBS, ACT),
+        num_members=n,
+        ensemble=ensemble,
+        head=head,
+        feature=feature,
+        sf_cells=(16,),
+        head_cells=(16,),
+        actor_cells=(16,),
     )
     if ensemble == "vanilla":
         kwargs.setdefault("target", "min")
@@ -277,7 +284,9 @@ def test_termination_stops_bootstrapping_but_truncation_does_not():
     batch["next", "terminated"] = torch.tensor([[True], [False]] * 3)  # ...but only half terminate
     with torch.no_grad():
         sampled, log_prob = loss._sample_actions(torch.cat([batch["observation"], batch["next", "observation"]]))
-        _, next_psi = loss._successor_features(batch["observation"], batch["action"], batch["next", "observation"], sampled[6:])
+        _, next_psi = loss._successor_features(
+            batch["observation"], batch["action"], batch["next", "observation"], sampled[6:]
+        )
         target_psi, target_q = loss._targets(batch, batch["observation"], next_psi, log_prob[6:])
     terminated = batch["next", "terminated"].squeeze(-1)
     assert (target_q[:, terminated] == 0).all()
@@ -329,7 +338,9 @@ def test_soft_update_moves_only_the_targets_toward_the_online_networks():
 
 def test_targets_start_as_copies_and_are_not_trained():
     loss = make_loss()
-    for online, target in zip(loss.qvalue_network_params.values(True, True), loss.target_qvalue_network_params.values(True, True)):
+    for online, target in zip(
+        loss.qvalue_network_params.values(True, True), loss.target_qvalue_network_params.values(True, True)
+    ):
         torch.testing.assert_close(online, target)
         assert online.data_ptr() != target.data_ptr()
     assert all(not p.requires_grad for p in loss.target_sf_network_params.values(True, True))
@@ -376,7 +387,11 @@ def test_successor_features_converge_to_the_closed_form_of_a_small_mdp():
         s2 = torch.where(right, (s + 1) % states, (s - 1) % states)
         done = torch.zeros(size, 1, dtype=torch.bool)
         return TensorDict(
-            {"observation": eye[s], "action": a, "next": {"observation": eye[s2], "reward": torch.zeros(size, 1), "done": done, "terminated": done}},
+            {
+                "observation": eye[s],
+                "action": a,
+                "next": {"observation": eye[s2], "reward": torch.zeros(size, 1), "done": done, "terminated": done},
+            },
             [size],
         )
 

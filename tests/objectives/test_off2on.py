@@ -1,4 +1,5 @@
 """Off2On: ensemble SAC loss, moment-matched policy, density-ratio loss and balanced priorities."""
+
 from __future__ import annotations
 
 import math
@@ -7,12 +8,11 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torch import nn
-
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import SoftUpdate
 
-from torchrl_esr.objectives.off2on import balanced_priorities, DensityRatioLoss, Off2OnLoss, Off2OnPolicy
+from torchrl_esr.objectives.off2on import DensityRatioLoss, Off2OnLoss, Off2OnPolicy, balanced_priorities
 
 pytestmark = pytest.mark.filterwarnings("ignore:No target network updater")
 
@@ -59,15 +59,20 @@ def test_each_critic_pair_bootstraps_from_its_own_min(make_actor, make_batch):
     reward = data["next", "reward"].squeeze(-1)
     not_terminal = (~data["next", "terminated"]).float().squeeze(-1)
     expected = sum(
-        (c - reward - 0.99 * not_terminal * pair_min) ** 2
-        for c, pair_min in zip(constants, [1.0, 1.0, -2.0, -2.0])
+        (c - reward - 0.99 * not_terminal * pair_min) ** 2 for c, pair_min in zip(constants, [1.0, 1.0, -2.0, -2.0])
     )
     torch.testing.assert_close(out["loss_qvalue"], expected, rtol=1e-5, atol=1e-5)
 
 
 def test_policy_moment_matches_members_in_pre_tanh_space(make_actor):
-    loss = Off2OnLoss([make_actor() for _ in range(3)], [ValueOperator(MLP(in_features=5, out_features=1, depth=0),
-                      in_keys=["observation", "action"]) for _ in range(6)], num_members=3)
+    loss = Off2OnLoss(
+        [make_actor() for _ in range(3)],
+        [
+            ValueOperator(MLP(in_features=5, out_features=1, depth=0), in_keys=["observation", "action"])
+            for _ in range(6)
+        ],
+        num_members=3,
+    )
     policy = Off2OnPolicy.from_loss(loss)
     data = TensorDict({"observation": torch.randn(4, 3)}, [4])
     members = [make_actor() for _ in range(3)]

@@ -1,4 +1,5 @@
 """PEXLoss and PEXPolicy: hand-checked selection probabilities, sampling, gradient isolation, keys."""
+
 from __future__ import annotations
 
 import pytest
@@ -6,7 +7,6 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
-
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, NormalParamExtractor, ProbabilisticActor, TanhNormal, ValueOperator
@@ -71,7 +71,9 @@ def test_selection_probabilities_by_hand(make_batch):
     assert out["pex_probs"].shape == (4, 2)
     torch.testing.assert_close(out["pex_probs"], expected)
     # a_0 = tanh(0.2, 0): Q = min(0.197, 0.099) = 0.099; a_1 = tanh(0, 0.1): Q = min(-0.050, 0.050) = -0.050
-    torch.testing.assert_close(out["pex_probs"][0, 0], torch.sigmoid(torch.tensor(10 * (0.0987 + 0.0498))), atol=1e-3, rtol=0)
+    torch.testing.assert_close(
+        out["pex_probs"][0, 0], torch.sigmoid(torch.tensor(10 * (0.0987 + 0.0498))), atol=1e-3, rtol=0
+    )
     assert (out["pex_choice"] == 0).all()  # deterministic exploration takes the argmax
     torch.testing.assert_close(out["action"], a0)
 
@@ -87,7 +89,9 @@ def test_random_exploration_samples_by_the_probabilities():
     assert p_online == pytest.approx(torch.sigmoid(torch.tensor(-10 * (0.1974 + 0.0498))).item(), abs=5e-3)
     assert (out["pex_choice"] == 1).float().mean().item() == pytest.approx(p_online, abs=0.02)
     chose_online = out["pex_choice"] == 1
-    assert torch.allclose(out["action"][~chose_online], torch.tanh(torch.tensor([0.2, 0.0])).expand(4000, 2)[~chose_online])
+    assert torch.allclose(
+        out["action"][~chose_online], torch.tanh(torch.tensor([0.2, 0.0])).expand(4000, 2)[~chose_online]
+    )
 
 
 def test_offline_actor_is_frozen_and_loss_params_are_shared(make_actor, make_qvalue, make_value):
@@ -101,7 +105,9 @@ def test_offline_actor_is_frozen_and_loss_params_are_shared(make_actor, make_qva
 
 def test_policy_follows_loss_key_remapping(make_actor, make_value):
     online = make_actor(action_key="act")
-    qvalue = ValueOperator(MLP(in_features=5, out_features=1, num_cells=[8]), in_keys=["observation", "act"], out_keys=["q"])
+    qvalue = ValueOperator(
+        MLP(in_features=5, out_features=1, num_cells=[8]), in_keys=["observation", "act"], out_keys=["q"]
+    )
     loss = PEXLoss(online, qvalue, make_value())
     loss.set_keys(action="act", state_action_value="q")
     offline = make_actor(action_key="act")

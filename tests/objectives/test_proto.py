@@ -1,4 +1,5 @@
 """PROTOLoss and LinearAnneal: hand-checked schedule, closed-form trust-region term, SAC equivalence, gradients."""
+
 from __future__ import annotations
 
 import math
@@ -8,7 +9,6 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
-
 from torchrl.data import Bounded
 from torchrl.modules import NormalParamExtractor, ProbabilisticActor, TanhNormal
 from torchrl.objectives import SACLoss, SoftUpdate

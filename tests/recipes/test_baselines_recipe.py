@@ -4,6 +4,7 @@ Each run is a separate Python start (imports alone take seconds), so only three
 representative methods run by default (SAC: no pre-training; IQL: one loss in both
 phases; PEX: a policy swap at the switch); the rest are ``slow``.
 """
+
 import json
 import os
 import subprocess
@@ -20,20 +21,48 @@ from torchrl_esr.report import read_scalars
 REPO = Path(__file__).resolve().parents[2]
 DATASET = "esr-demo/reacher-top_left/medium-replay-v0"
 TINY = [
-    "env=reacher", "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
-    "pretrain.steps=20", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
-    "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames=1000", "finetune.frames_per_batch=250",
-    "finetune.segment_episodes=1", "finetune.eval_every=1000", "finetune.updates_per_frame=0.1",
-    "eval.episodes=1", "progress=false", "threads=1",
+    "env=reacher",
+    "network.num_members=2",
+    "network.sf_cells=[16]",
+    "network.head_cells=[16]",
+    "network.actor_cells=[16]",
+    "pretrain.steps=20",
+    "pretrain.eval_every=20",
+    "pretrain.checkpoint_every=20",
+    "pretrain.log_every=10",
+    "pretrain.batch_size=32",
+    "finetune.batch_size=32",
+    "finetune.frames=1000",
+    "finetune.frames_per_batch=250",
+    "finetune.segment_episodes=1",
+    "finetune.eval_every=1000",
+    "finetune.updates_per_frame=0.1",
+    "eval.episodes=1",
+    "progress=false",
+    "threads=1",
 ]
 FAST = ("sac", "iql", "pex")
 ALGOS = ("sac", "iql", "pex", "cql", "td3bc", "awac", "calql", "proto", "rlpd", "off2on")
 EXTRA = {"sac": ["algo.random_frames=250"], "rlpd": ["algo.num_members=3"], "off2on": ["algo.num_members=2"]}
 PRETRAINS = {algo: algo not in ("sac", "rlpd") for algo in ALGOS}
 # a loss that every method logs in each phase it trains
-OFFLINE_LOSS = {"iql": "loss_value", "pex": "loss_value", "proto": "loss_value", "cql": "loss_cql", "calql": "loss_cql",
-                "td3bc": "loss_actor", "awac": "loss_actor", "off2on": "loss_cql"}
-ONLINE_LOSS = {"proto": "tau_on", "off2on": "loss_density_ratio", "calql": "calql_bound_rate", "sac": "loss_alpha", "rlpd": "loss_alpha"}
+OFFLINE_LOSS = {
+    "iql": "loss_value",
+    "pex": "loss_value",
+    "proto": "loss_value",
+    "cql": "loss_cql",
+    "calql": "loss_cql",
+    "td3bc": "loss_actor",
+    "awac": "loss_actor",
+    "off2on": "loss_cql",
+}
+ONLINE_LOSS = {
+    "proto": "tau_on",
+    "off2on": "loss_density_ratio",
+    "calql": "calql_bound_rate",
+    "sac": "loss_alpha",
+    "rlpd": "loss_alpha",
+}
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +77,12 @@ def minari_root(tmp_path_factory):
 def run_recipe(*overrides, timeout=300):
     env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
     result = subprocess.run(
-        [sys.executable, "recipes/esr_o2o.py", *overrides], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout
+        [sys.executable, "recipes/esr_o2o.py", *overrides],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
     )
     assert result.returncode == 0, result.stderr[-4000:]
 

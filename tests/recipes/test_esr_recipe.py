@@ -1,4 +1,5 @@
 """The real command, ``python recipes/esr_o2o.py ...``, run as a subprocess on generated data."""
+
 import json
 import os
 import signal
@@ -23,10 +24,21 @@ from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = str(REPO / "recipes" / "config")
 TINY = [
-    "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
-    "pretrain.steps=40", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
-    "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames_per_batch=250", "finetune.segment_episodes=1",
-    "eval.episodes=1", "progress=false", "threads=1",
+    "network.num_members=2",
+    "network.sf_cells=[16]",
+    "network.head_cells=[16]",
+    "network.actor_cells=[16]",
+    "pretrain.steps=40",
+    "pretrain.eval_every=20",
+    "pretrain.checkpoint_every=20",
+    "pretrain.log_every=10",
+    "pretrain.batch_size=32",
+    "finetune.batch_size=32",
+    "finetune.frames_per_batch=250",
+    "finetune.segment_episodes=1",
+    "eval.episodes=1",
+    "progress=false",
+    "threads=1",
 ]
 
 
@@ -40,7 +52,12 @@ def minari_root(tmp_path_factory):
 def run_recipe(*overrides, timeout=300, check=True):
     env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
     result = subprocess.run(
-        [sys.executable, "recipes/esr_o2o.py", *overrides], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout
+        [sys.executable, "recipes/esr_o2o.py", *overrides],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
     )
     if check:
         assert result.returncode == 0, result.stderr[-4000:]
@@ -49,7 +66,14 @@ def run_recipe(*overrides, timeout=300, check=True):
 
 def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_path):
     run_dir = tmp_path / "run"
-    run_recipe("env=reacher", f"dataset.root={minari_root}", f"run_dir={run_dir}", "finetune.frames=2000", "finetune.eval_every=1000", *TINY)
+    run_recipe(
+        "env=reacher",
+        f"dataset.root={minari_root}",
+        f"run_dir={run_dir}",
+        "finetune.frames=2000",
+        "finetune.eval_every=1000",
+        *TINY,
+    )
 
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["env"] == "reacher" and summary["algo"] == "esr" and summary["seed"] == 0
@@ -78,11 +102,23 @@ def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_p
 
 def test_pretrained_skips_the_offline_phase(minari_root, tmp_path):
     first = tmp_path / "first"
-    run_recipe("env=reacher", f"dataset.root={minari_root}", f"run_dir={first}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY)
+    run_recipe(
+        "env=reacher",
+        f"dataset.root={minari_root}",
+        f"run_dir={first}",
+        "finetune.frames=1000",
+        "finetune.eval_every=1000",
+        *TINY,
+    )
     second = tmp_path / "second"
     run_recipe(
-        "env=reacher", f"dataset.root={minari_root}", f"run_dir={second}", f"pretrained={first / 'pretrained.pt'}",
-        "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
+        "env=reacher",
+        f"dataset.root={minari_root}",
+        f"run_dir={second}",
+        f"pretrained={first / 'pretrained.pt'}",
+        "finetune.frames=1000",
+        "finetune.eval_every=1000",
+        *TINY,
     )
     summary = json.loads((second / "summary.json").read_text())
     assert summary["offline"]["gradient_steps"] == 0 and summary["offline"]["evals"] == []
@@ -94,8 +130,14 @@ def test_pretrained_skips_the_offline_phase(minari_root, tmp_path):
 
 def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
     common = [
-        "env=reacher", f"dataset.root={minari_root}", "finetune.frames=3000", "finetune.eval_every=1000", *TINY,
-        "pretrain.steps=600", "pretrain.checkpoint_every=100", "pretrain.eval_every=300",
+        "env=reacher",
+        f"dataset.root={minari_root}",
+        "finetune.frames=3000",
+        "finetune.eval_every=1000",
+        *TINY,
+        "pretrain.steps=600",
+        "pretrain.checkpoint_every=100",
+        "pretrain.eval_every=300",
     ]
     straight = tmp_path / "straight"
     run_recipe(*common, f"run_dir={straight}")
@@ -106,7 +148,10 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
         resume = ["resume=true"] if phases else []
         process = subprocess.Popen(
             [sys.executable, "recipes/esr_o2o.py", *common, f"run_dir={killed}", *resume],
-            cwd=REPO, env={**os.environ, "MUJOCO_GL": "disable"}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            cwd=REPO,
+            env={**os.environ, "MUJOCO_GL": "disable"},
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )
         deadline = time.time() + 240
         while time.time() < deadline:
@@ -133,11 +178,17 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
 def test_metaworld_pair_on_generated_data(tmp_path):
     pytest.importorskip("metaworld")
     root = tmp_path / "minari"
-    write_dataset("esr-demo/metaworld-drawer-close/scripted-v0", random_transitions("metaworld", "drawer-close", 1), root=root)
+    write_dataset(
+        "esr-demo/metaworld-drawer-close/scripted-v0", random_transitions("metaworld", "drawer-close", 1), root=root
+    )
     run_dir = tmp_path / "run"
     run_recipe(
-        "env=metaworld_drawer", f"dataset.root={root}", f"run_dir={run_dir}",  # the level is scripted by itself
-        "finetune.frames=500", "finetune.eval_every=500", *TINY,
+        "env=metaworld_drawer",
+        f"dataset.root={root}",
+        f"run_dir={run_dir}",  # the level is scripted by itself
+        "finetune.frames=500",
+        "finetune.eval_every=500",
+        *TINY,
     )
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["online"]["task"] == "drawer-open" and summary["online"]["frames"] == 500
@@ -163,8 +214,14 @@ def test_antmaze_pair_on_a_generated_d4rl_file(tmp_path):
     write_d4rl_antmaze(hdf5)
     run_dir = tmp_path / "run"
     run_recipe(
-        "env=antmaze_umaze", "dataset=d4rl", f"dataset.source={hdf5}", f"run_dir={run_dir}",
-        "finetune.frames=700", "finetune.eval_every=700", *TINY, "finetune.frames_per_batch=350",
+        "env=antmaze_umaze",
+        "dataset=d4rl",
+        f"dataset.source={hdf5}",
+        f"run_dir={run_dir}",
+        "finetune.frames=700",
+        "finetune.eval_every=700",
+        *TINY,
+        "finetune.frames_per_batch=350",
     )
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["finetune_data"] == "auto"  # resolved to symmetric: same task online
@@ -231,13 +288,23 @@ def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
 def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
     config = composed(f"dataset.root={tmp_path}")
     collect = config["dataset"]
-    metadata = {"algorithm": "td3", "frames": collect["collect_frames"], "td3": asdict(TD3Settings(**collect["collect"]["td3"]))}
-    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 1),
-                  root=tmp_path, metadata=metadata)
+    metadata = {
+        "algorithm": "td3",
+        "frames": collect["collect_frames"],
+        "td3": asdict(TD3Settings(**collect["collect"]["td3"])),
+    }
+    write_dataset(
+        "esr-demo/reacher-top_left/medium-replay-v0",
+        random_transitions("reacher", "top_left", 1),
+        root=tmp_path,
+        metadata=metadata,
+    )
     assert offline_dataset(config["dataset"], check_config(config), seed=0).data.shape[0] == 1000
 
     more_frames = composed(f"dataset.root={tmp_path}", f"dataset.collect_frames={collect['collect_frames'] + 1000}")
-    with pytest.raises(DatasetError, match=r"frames: dataset 6000, config 7000.*set dataset.collect_frames.*dataset.namespace="):
+    with pytest.raises(
+        DatasetError, match=r"frames: dataset 6000, config 7000.*set dataset.collect_frames.*dataset.namespace="
+    ):
         offline_dataset(more_frames["dataset"], check_config(more_frames), seed=0)
     wider = composed(f"dataset.root={tmp_path}", "dataset.collect.td3.hidden=512")
     with pytest.raises(DatasetError, match=r"td3.hidden: dataset 128, config 512"):
@@ -262,7 +329,13 @@ ALGO_CONFIGS = sorted(p.stem for p in (REPO / "recipes" / "config" / "algo").glo
 def test_every_algo_config_builds_its_agent(algo):
     from torchrl_esr.train.builders import make_agent
 
-    config = composed(f"algo={algo}", "network.num_members=2", "network.sf_cells=[8]", "network.head_cells=[8]", "network.actor_cells=[8]")
+    config = composed(
+        f"algo={algo}",
+        "network.num_members=2",
+        "network.sf_cells=[8]",
+        "network.head_cells=[8]",
+        "network.actor_cells=[8]",
+    )
     agent = make_agent(config["algo"], config["network"], check_config(config))
     assert agent.policy is not None
     if algo.startswith("esr"):

@@ -4,8 +4,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import pytest  # noqa: E402
-from torchrl.record.loggers import CSVLogger  # noqa: E402
+import pytest
+from torchrl.record.loggers import CSVLogger
 
 OFFLINE_ROWS = [(0, 10.0), (500, 40.0), (1000, 55.5)]
 ONLINE_ROWS = [(0, 20.0), (200, 35.0), (400, 60.25)]

@@ -62,8 +62,7 @@ def test_few_seeds_are_aggregated_and_flagged():
     assert three.iqm == pytest.approx(4.0) == three.mean  # N = 3 < 4: nothing trimmed
     assert "3 seeds" in three.note
     assert few_seeds_note(3, 4) == (
-        "IQM of 12 values trims 3 from each end; "
-        "3 seeds: the bootstrap interval understates the uncertainty"
+        "IQM of 12 values trims 3 from each end; 3 seeds: the bootstrap interval understates the uncertainty"
     )
     assert few_seeds_note(4, 1) is None
 

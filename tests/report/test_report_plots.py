@@ -15,10 +15,7 @@ def _assert_png(path):
 
 
 def _dashed_vertical_lines(ax):
-    return [
-        line for line in ax.get_lines()
-        if line.get_linestyle() == "--" and len(set(line.get_xdata())) == 1
-    ]
+    return [line for line in ax.get_lines() if line.get_linestyle() == "--" and len(set(line.get_xdata())) == 1]
 
 
 def test_learning_curve_of_a_logged_run_has_both_phases_and_the_switch(logged_run, logged, tmp_path):

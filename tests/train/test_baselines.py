@@ -1,5 +1,6 @@
 """Agent-level tests of the baselines: each builder trains the right parameters, and each
 method's switch to online does what ESR_SPEC section 5 says."""
+
 from pathlib import Path
 
 import pytest
@@ -8,7 +9,13 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 
-from torchrl_esr.data import OfflineDataset, make_finetune_buffer, make_offline_buffer, make_online_buffer, make_transitions
+from torchrl_esr.data import (
+    OfflineDataset,
+    make_finetune_buffer,
+    make_offline_buffer,
+    make_online_buffer,
+    make_transitions,
+)
 from torchrl_esr.objectives.pex import PEXPolicy
 from torchrl_esr.objectives.proto import LinearAnneal
 from torchrl_esr.train.baselines import BUILDERS, BalancedReplay, CalQLFinetuneBuffer
@@ -38,8 +45,13 @@ def batch(n: int = 16, **extra) -> TensorDict:
         {
             "observation": torch.randn(n, OBS),
             "action": torch.rand(n, ACT) * 2 - 1,
-            "next": {"observation": torch.randn(n, OBS), "reward": torch.rand(n, 1), "done": done,
-                     "terminated": done.clone(), "truncated": done.clone()},
+            "next": {
+                "observation": torch.randn(n, OBS),
+                "reward": torch.rand(n, 1),
+                "done": done,
+                "terminated": done.clone(),
+                "truncated": done.clone(),
+            },
             **extra,
         },
         [n],
@@ -53,8 +65,13 @@ def dataset(rewards, episode_ends) -> OfflineDataset:
     truncated[list(episode_ends)] = True
     episode = torch.cat([torch.zeros(1, dtype=torch.long), truncated[:-1].long()]).cumsum(0)
     data = make_transitions(
-        observation=torch.randn(n, OBS), action=torch.rand(n, ACT) * 2 - 1, reward=torch.tensor(rewards),
-        next_observation=torch.randn(n, OBS), terminated=torch.zeros(n, dtype=torch.bool), truncated=truncated, episode=episode,
+        observation=torch.randn(n, OBS),
+        action=torch.rand(n, ACT) * 2 - 1,
+        reward=torch.tensor(rewards),
+        next_observation=torch.randn(n, OBS),
+        terminated=torch.zeros(n, dtype=torch.bool),
+        truncated=truncated,
+        episode=episode,
     )
     return OfflineDataset(data, torch.zeros(OBS), torch.ones(OBS), "test", "test", {})
 
@@ -142,9 +159,15 @@ def test_pex_freezes_pi0_trains_a_new_pi1_from_the_offline_critics():
     assert set(agent.state_modules()) == {"loss", "offline_actor"}
     # pi_0 is the offline actor; pi_1 is a fresh one; critics carried over exactly
     assert [torch.equal(p, offline_actor[k]) for k, p in zip(offline_actor, pi0.values())] == [True] * len(pi0)
-    assert not torch.equal(next(iter(agent.loss.actor_network_params.flatten_keys(".").values())), next(iter(offline_actor.values())))
-    assert (agent.loss.qvalue_network_params.data == offline_q).all() and (agent.loss.value_network_params.data == offline_v).all()
-    assert not any(p.data_ptr() in {q.data_ptr() for q in agent.optimizer.param_groups[0]["params"]} for p in pi0.values())
+    assert not torch.equal(
+        next(iter(agent.loss.actor_network_params.flatten_keys(".").values())), next(iter(offline_actor.values()))
+    )
+    assert (agent.loss.qvalue_network_params.data == offline_q).all() and (
+        agent.loss.value_network_params.data == offline_v
+    ).all()
+    assert not any(
+        p.data_ptr() in {q.data_ptr() for q in agent.optimizer.param_groups[0]["params"]} for p in pi0.values()
+    )
 
     pi1_before = flat_params(agent.loss.actor_network_params)
     for _ in range(3):
@@ -240,7 +263,9 @@ def test_off2on_updates_priorities_of_the_sampled_rows():
     agent = make_agent("off2on")
     data = dataset([0.5] * 10, episode_ends=[9])
     online = make_online_buffer(50, 8)
-    _, replay = agent.prepare_buffers(data, make_offline_buffer(data, 8), make_finetune_buffer("online", online, batch_size=8))
+    _, replay = agent.prepare_buffers(
+        data, make_offline_buffer(data, 8), make_finetune_buffer("online", online, batch_size=8)
+    )
     agent.start_finetuning()
     replay.extend(batch(10))
     drawn = replay.sample()

@@ -19,15 +19,15 @@ from torchrl_esr.data.minari_io import read_minari, write_dataset
 from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
 
 __all__ = [
-    "DatasetError",
     "FINETUNE_MODES",
-    "FinetuneReplayBuffer",
     "LEVELS",
+    "TRANSITION_KEYS",
+    "DatasetError",
+    "FinetuneReplayBuffer",
+    "OfflineDataset",
     "TD3Settings",
     "collect_levels",
     "dataset_id",
-    "OfflineDataset",
-    "TRANSITION_KEYS",
     "import_d4rl_hdf5",
     "import_utds",
     "load_dataset",

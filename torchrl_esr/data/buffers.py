@@ -37,9 +37,9 @@ __all__ = [
     "FINETUNE_MODES",
     "FinetuneReplayBuffer",
     "KeepKeysOnWrite",
+    "make_finetune_buffer",
     "make_offline_buffer",
     "make_online_buffer",
-    "make_finetune_buffer",
     "relabel_dataset",
 ]
 
@@ -199,9 +199,7 @@ class FinetuneReplayBuffer:
                 storage=online_buffer.storage, batch_size=batch_size, transform=_index_dropper()
             )
         else:
-            offline = TensorDictReplayBuffer(
-                storage=TensorStorage(offline_data), writer=ImmutableDatasetWriter()
-            )
+            offline = TensorDictReplayBuffer(storage=TensorStorage(offline_data), writer=ImmutableDatasetWriter())
             self._mixer = OfflineToOnlineReplayBuffer(
                 offline,
                 online_storage=online_buffer.storage,

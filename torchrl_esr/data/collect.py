@@ -46,12 +46,12 @@ from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
 __all__ = [
     "LEVELS",
     "TD3Settings",
-    "dataset_id",
-    "project_level",
     "collect_levels",
-    "collect_td3_levels",
     "collect_scripted",
+    "collect_td3_levels",
+    "dataset_id",
     "episode_returns",
+    "project_level",
 ]
 
 LEVELS = ("medium", "medium-replay", "expert", "replay")
@@ -110,9 +110,13 @@ def random_transitions(family: str, task: str, episodes: int, seed: int = 0) -> 
     env.close()
     data = torch.cat(runs)
     fields = dict(
-        observation=data["observation"], action=data["action"], reward=data["next", "reward"],
-        next_observation=data["next", "observation"], terminated=data["next", "terminated"],
-        truncated=data["next", "truncated"], episode=data["episode"],
+        observation=data["observation"],
+        action=data["action"],
+        reward=data["next", "reward"],
+        next_observation=data["next", "observation"],
+        terminated=data["next", "terminated"],
+        truncated=data["next", "truncated"],
+        episode=data["episode"],
     )
     if with_physics:
         fields.update(physics=data["physics"], next_physics=data["next", "physics"])
@@ -257,7 +261,7 @@ def _summary(data: TensorDict) -> dict:
     returns = episode_returns(data)
     return {
         "transitions": int(data.shape[0]),
-        "episodes": int(len(returns)),
+        "episodes": len(returns),
         "mean_return": float(returns.mean()) if len(returns) else float("nan"),
     }
 
@@ -312,17 +316,31 @@ def collect_td3_levels(
     below = [c for c in candidates if c[2] <= expert_return] or [min(candidates, key=lambda c: c[2])]
     medium_at, medium, medium_return = min(below, key=lambda c: abs(c[2] - expert_return / 2))
     levels = {"medium": medium, "medium-replay": replay[:medium_at], "expert": expert, "replay": replay}
-    common = {"family": family, "task": task, "frames": frames, "seed": seed, "algorithm": "td3",
-              "td3": asdict(cfg), "medium_snapshot_frames": medium_at,
-              "medium_below_expert": bool(medium_return <= expert_return), "rollout_noise_std": rollout_noise_std}
+    common = {
+        "family": family,
+        "task": task,
+        "frames": frames,
+        "seed": seed,
+        "algorithm": "td3",
+        "td3": asdict(cfg),
+        "medium_snapshot_frames": medium_at,
+        "medium_below_expert": bool(medium_return <= expert_return),
+        "rollout_noise_std": rollout_noise_std,
+    }
     paths = {}
     for level in LEVELS:
         meta = {**common, "level": level, **_summary(levels[level])}
         paths[level] = write_dataset(
-            dataset_id(family, task, level, version, namespace), levels[level], root=root, overwrite=overwrite, metadata=meta
+            dataset_id(family, task, level, version, namespace),
+            levels[level],
+            root=root,
+            overwrite=overwrite,
+            metadata=meta,
         )
-        print(f"{dataset_id(family, task, level, version, namespace)}: {meta['transitions']} transitions, "
-              f"{meta['episodes']} episodes, mean return {meta['mean_return']:.2f}")
+        print(
+            f"{dataset_id(family, task, level, version, namespace)}: {meta['transitions']} transitions, "
+            f"{meta['episodes']} episodes, mean return {meta['mean_return']:.2f}"
+        )
     return paths
 
 
@@ -374,11 +392,21 @@ def collect_scripted(
         successes.append(bool(roll["next", "success"].any()))
     env.close()
     data = torch.cat(parts)
-    meta = {"family": "metaworld", "task": task, "level": SCRIPTED_LEVEL, "seed": seed, "algorithm": "scripted",
-            "noise_std": noise_std, "success_rate": float(np.mean(successes)), **_summary(data)}
+    meta = {
+        "family": "metaworld",
+        "task": task,
+        "level": SCRIPTED_LEVEL,
+        "seed": seed,
+        "algorithm": "scripted",
+        "noise_std": noise_std,
+        "success_rate": float(np.mean(successes)),
+        **_summary(data),
+    }
     path = write_dataset(did, data, root=root, overwrite=overwrite, metadata=meta)
-    print(f"{did}: {meta['transitions']} transitions, {episodes} episodes, mean return "
-          f"{meta['mean_return']:.1f}, success rate {meta['success_rate']:.2f}")
+    print(
+        f"{did}: {meta['transitions']} transitions, {episodes} episodes, mean return "
+        f"{meta['mean_return']:.1f}, success rate {meta['success_rate']:.2f}"
+    )
     return {SCRIPTED_LEVEL: path}
 
 

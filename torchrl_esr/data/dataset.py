@@ -21,7 +21,7 @@ from torchrl_esr.data.minari_io import (
 )
 from torchrl_esr.data.validation import validate_transitions
 
-__all__ = ["OfflineDataset", "load_dataset", "OBS_STD_FLOOR"]
+__all__ = ["OBS_STD_FLOOR", "OfflineDataset", "load_dataset"]
 
 # Observation dimensions that (almost) never change get this std, so normalising them
 # does not blow up tiny numerical noise.

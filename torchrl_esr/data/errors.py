@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DatasetError", "ACCEPTED_LAYOUTS", "COLLECT_COMMAND"]
+__all__ = ["ACCEPTED_LAYOUTS", "COLLECT_COMMAND", "DatasetError"]
 
 COLLECT_COMMAND = "python recipes/collect_dataset.py env=<pair> level=<level>"
 

@@ -17,7 +17,7 @@ from torchrl_esr.data.errors import ACCEPTED_LAYOUTS, COLLECT_COMMAND, DatasetEr
 from torchrl_esr.data.minari_io import open_hdf5
 from torchrl_esr.data.ted import make_transitions
 
-__all__ = ["import_utds", "import_d4rl_hdf5", "find_utds_episodes", "D4RL_ACTION_CLIP"]
+__all__ = ["D4RL_ACTION_CLIP", "find_utds_episodes", "import_d4rl_hdf5", "import_utds"]
 
 _EPISODE_FILE = re.compile(r"episode_(\d+)_(\d+)\.npz$")
 _UTDS_KEYS = ("observation", "action", "reward", "discount")
@@ -66,8 +66,7 @@ def _load_npz(path: Path, length: int, with_physics: bool) -> dict[str, np.ndarr
             arrays = {k: npz[k] for k in keys}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as err:
         raise DatasetError(
-            f"cannot read {path}: the npz file is corrupt or truncated ({err}). Fix: copy "
-            "it again or delete it."
+            f"cannot read {path}: the npz file is corrupt or truncated ({err}). Fix: copy it again or delete it."
         ) from err
     rows = {k: len(v) for k, v in arrays.items()}
     if any(r != length + 1 for r in rows.values()):

@@ -18,6 +18,7 @@ memmap, after filling ``td_data``), see ``tests/data/test_minari_io.py``.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import os
 import shutil
@@ -35,12 +36,12 @@ from torchrl_esr.data.errors import COLLECT_COMMAND, DatasetError
 from torchrl_esr.data.ted import episode_starts, make_transitions
 
 __all__ = [
-    "write_dataset",
-    "read_minari",
-    "minari_root",
-    "minari_dataset_dir",
     "is_minari_dir",
+    "minari_dataset_dir",
+    "minari_root",
     "open_hdf5",
+    "read_minari",
+    "write_dataset",
 ]
 
 _MAIN_FILE = Path("data") / "main_data.hdf5"
@@ -91,9 +92,7 @@ def _info_keys(data: TensorDict) -> tuple[list[str], list[str]]:
     """Split the extra keys of ``data`` into per-state pairs and ``next``-only keys."""
     root_keys = set(data.keys()) - {"next"}
     next_keys = set(data["next"].keys())
-    unsupported = [
-        k for k in sorted(root_keys - _CORE_ROOT - _DERIVED_ROOT) if k not in next_keys
-    ]
+    unsupported = [k for k in sorted(root_keys - _CORE_ROOT - _DERIVED_ROOT) if k not in next_keys]
     nested = [
         k
         for k in sorted((root_keys | next_keys) - {"next"})
@@ -130,9 +129,9 @@ def _episode_buffers(data: TensorDict, pairs: list[str], next_only: list[str]):
 
     arrays = {k: v.numpy() for k, v in data.items(include_nested=True, leaves_only=True)}
     n = data.batch_size[0]
-    starts = list(episode_starts(data)) + [n]
+    starts = [*list(episode_starts(data)), n]
     buffers = []
-    for ep, (start, stop) in enumerate(zip(starts[:-1], starts[1:])):
+    for ep, (start, stop) in enumerate(itertools.pairwise(starts)):
         infos = {k: _per_state(arrays[k], arrays[("next", k)], start, stop, k) for k in pairs}
         for k in next_only:
             x = arrays[("next", k)][start:stop]
@@ -321,13 +320,9 @@ def read_minari(path: str | os.PathLike) -> tuple[TensorDict, dict]:
     pair_infos, next_only = esr.get("pair_infos", []), esr.get("next_only_infos", [])
     with open_hdf5(path / _MAIN_FILE) as file:
         names = sorted(file.keys(), key=lambda k: int(k.rsplit("_", 1)[-1]))
-        episodes = [
-            _read_episode(file[name], pair_infos, next_only, f"{path} episode {name}") for name in names
-        ]
+        episodes = [_read_episode(file[name], pair_infos, next_only, f"{path} episode {name}") for name in names]
     if not episodes:
-        raise DatasetError(
-            f"Minari dataset {path} holds no episodes. Fix: re-create it ({COLLECT_COMMAND})."
-        )
+        raise DatasetError(f"Minari dataset {path} holds no episodes. Fix: re-create it ({COLLECT_COMMAND}).")
     cat = {k: np.concatenate([ep[k] for ep in episodes]) for k in episodes[0]}
     episode = np.concatenate([np.full(len(ep["action"]), i) for i, ep in enumerate(episodes)])
     data = make_transitions(

@@ -31,8 +31,8 @@ from tensordict import TensorDict
 
 __all__ = [
     "TRANSITION_KEYS",
-    "make_transitions",
     "episode_starts",
+    "make_transitions",
 ]
 
 # The keys every loss reads; the mixed fine-tuning buffer keeps exactly these.

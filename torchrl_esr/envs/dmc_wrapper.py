@@ -39,9 +39,7 @@ class PhysicsDMEnvWrapper(DMControlWrapper):
     def _check_kwargs(self, kwargs: dict):
         env = kwargs.get("env")
         if not isinstance(env, dm_env.Environment) or not hasattr(env, "physics"):
-            raise TypeError(
-                f"env must be a dm_env.Environment with a `physics`, got {type(env).__name__}."
-            )
+            raise TypeError(f"env must be a dm_env.Environment with a `physics`, got {type(env).__name__}.")
 
     def _random_state(self) -> np.random.RandomState:
         env = self._env
@@ -64,15 +62,11 @@ class PhysicsDMEnvWrapper(DMControlWrapper):
         )
         if self.with_physics:
             state_dim = env.physics.get_state().shape[0]
-            observation_spec["physics"] = Unbounded(
-                shape=(state_dim,), dtype=torch.float64, device=self.device
-            )
+            observation_spec["physics"] = Unbounded(shape=(state_dim,), dtype=torch.float64, device=self.device)
         self.observation_spec = observation_spec
 
     def _output_transform(self, timestep_tuple):
-        observation, reward, terminated, truncated, done, info = super()._output_transform(
-            timestep_tuple
-        )
+        observation, reward, terminated, truncated, done, info = super()._output_transform(timestep_tuple)
         flat = {
             "observation": np.concatenate(
                 [np.asarray(value, dtype=np.float32).reshape(-1) for value in observation.values()]

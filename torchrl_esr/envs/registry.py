@@ -69,9 +69,7 @@ def _check(family: str, task: str | None = None) -> None:
     if family not in FAMILIES:
         raise ValueError(f"Unknown env family {family!r}; valid families: {sorted(FAMILIES)}.")
     if task is not None and task not in FAMILIES[family]:
-        raise ValueError(
-            f"Unknown task {task!r} for family {family!r}; valid tasks: {list(FAMILIES[family])}."
-        )
+        raise ValueError(f"Unknown task {task!r} for family {family!r}; valid tasks: {list(FAMILIES[family])}.")
 
 
 def episode_length(family: str, task: str) -> int:
@@ -99,10 +97,7 @@ TASK_PAIRS: dict[str, TaskPair] = {
         _pair("jaco_br_bl", "jaco", "reach_bottom_right", "reach_bottom_left", "big"),
         _pair("metaworld_drawer", "metaworld", "drawer-close", "drawer-open", "big"),
         _pair("metaworld_window", "metaworld", "window-open", "window-close", "big"),
-        *(
-            _pair(f"antmaze_{task.replace('-', '_')}", "antmaze", task, task, "none")
-            for task in antmaze.TASKS
-        ),
+        *(_pair(f"antmaze_{task.replace('-', '_')}", "antmaze", task, task, "none") for task in antmaze.TASKS),
         _pair("reacher", "reacher", "top_left", "bottom_left", "big"),
     )
 }
@@ -115,9 +110,7 @@ def get_task_pair(name: str) -> TaskPair:
     return TASK_PAIRS[name]
 
 
-def make_env(
-    family: str, task: str, seed: int = 0, *, with_physics: bool = False, device="cpu"
-) -> EnvBase:
+def make_env(family: str, task: str, seed: int = 0, *, with_physics: bool = False, device="cpu") -> EnvBase:
     """Builds ``family``/``task`` as a seeded TorchRL env (see the module docstring).
 
     Args:
@@ -130,9 +123,7 @@ def make_env(
     """
     _check(family, task)
     if with_physics and family not in DMC_FAMILIES:
-        raise ValueError(
-            f"with_physics=True needs a DMC family {DMC_FAMILIES}; {family!r} has no physics export."
-        )
+        raise ValueError(f"with_physics=True needs a DMC family {DMC_FAMILIES}; {family!r} has no physics export.")
     max_steps = episode_length(family, task)
     if family in DMC_FAMILIES:
         base = PhysicsDMEnvWrapper(dmc.load(family, task, seed), with_physics=with_physics, device=device)

@@ -15,7 +15,7 @@ import numpy as np
 from torchrl_esr.envs import dmc
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _reward_env(family: str, task: str):
     """One dm_env per task, used only as a physics + task to evaluate rewards on."""
     return dmc.load(family, task, seed=0)
@@ -27,9 +27,7 @@ def _set_control(physics, action: np.ndarray) -> None:
     physics.data.ctrl[:] = low + (np.asarray(action) + 1.0) * (high - low) / 2.0
 
 
-def relabel_rewards(
-    family: str, task: str, physics: np.ndarray, action: np.ndarray | None = None
-) -> np.ndarray:
+def relabel_rewards(family: str, task: str, physics: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
     """Returns the reward ``task`` gives after a step ending in each physics state.
 
     Args:

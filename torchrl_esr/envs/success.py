@@ -14,9 +14,7 @@ class SuccessReader(BaseInfoDictReader):
     """Writes ``bool(info["success"])`` as ``"success"`` (bool ``[1]``); False where absent (reset)."""
 
     def __init__(self, device="cpu"):
-        self._info_spec = Composite(
-            success=Categorical(2, shape=(1,), dtype=torch.bool, device=device), shape=[]
-        )
+        self._info_spec = Composite(success=Categorical(2, shape=(1,), dtype=torch.bool, device=device), shape=[])
 
     def __call__(self, info_dict, tensordict):
         """Sets ``tensordict["success"]`` from ``info_dict`` and returns ``tensordict``."""

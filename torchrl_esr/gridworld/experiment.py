@@ -55,8 +55,7 @@ class OnlineBuffer:
         )
         self.size = 0
 
-    def add(self, state: int, action: int, reward: float, next_state: int, terminated: bool,
-            truncated: bool) -> None:
+    def add(self, state: int, action: int, reward: float, next_state: int, terminated: bool, truncated: bool) -> None:
         """Store one transition."""
         if self.size == self.capacity:
             raise ValueError(f"the online buffer is full ({self.capacity}); raise its capacity.")
@@ -70,8 +69,14 @@ class OnlineBuffer:
         """The newest transition plus ``batch_size - 1`` drawn uniformly (with replacement)."""
         index = np.append(rng.integers(self.size, size=batch_size - 1), self.size - 1)  # [b]
         d = self._data
-        return Transitions(d.state[index], d.action[index], d.reward[index],
-                           d.next_state[index], d.terminated[index], d.truncated[index])
+        return Transitions(
+            d.state[index],
+            d.action[index],
+            d.reward[index],
+            d.next_state[index],
+            d.terminated[index],
+            d.truncated[index],
+        )
 
 
 @dataclass

@@ -97,8 +97,7 @@ class FourRooms(gym.Env):
         cell = (int(cell[0]), int(cell[1]))
         if cell not in self._index:
             raise ValueError(
-                f"cell {cell} is a wall or outside the 9x9 grid; choose a free cell "
-                f"('.' in four_rooms.LAYOUT)."
+                f"cell {cell} is a wall or outside the 9x9 grid; choose a free cell ('.' in four_rooms.LAYOUT)."
             )
         return self._index[cell]
 
@@ -140,9 +139,7 @@ class FourRooms(gym.Env):
                     frontier.append(int(s))
         return dist
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[int, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         """Start an episode at the start cell, or at ``options["start"]`` (a free cell)."""
         super().reset(seed=seed)
         start = (options or {}).get("start")

@@ -31,8 +31,7 @@ def _mark(ax: Axes, env: FourRooms, state: int, colour: str, label: str) -> None
     ax.text(c, r, label, ha="center", va="center", color=colour, fontsize=8, fontweight="bold")
 
 
-def _frame(ax: Axes, env: FourRooms, title: str,
-           old_goal: int | None) -> None:
+def _frame(ax: Axes, env: FourRooms, title: str, old_goal: int | None) -> None:
     _mark(ax, env, env.start_state, "tab:blue", "S")
     _mark(ax, env, env.goal_state, "tab:green", "G")
     if old_goal is not None:
@@ -42,15 +41,13 @@ def _frame(ax: Axes, env: FourRooms, title: str,
     ax.set_yticks([])
 
 
-def draw_map(ax: Axes, env: FourRooms, title: str,
-             old_goal: int | None = None) -> None:
+def draw_map(ax: Axes, env: FourRooms, title: str, old_goal: int | None = None) -> None:
     """The maze: free cells white, walls dark, start (blue S), goal (green G), old goal (red)."""
     ax.imshow(~env.free, cmap=ListedColormap(["white", _WALL_COLOUR]), vmin=0, vmax=1)
     _frame(ax, env, title, old_goal)
 
 
-def draw_values(ax: Axes, env: FourRooms, q: np.ndarray, title: str,
-                old_goal: int | None = None) -> AxesImage:
+def draw_values(ax: Axes, env: FourRooms, q: np.ndarray, title: str, old_goal: int | None = None) -> AxesImage:
     """Heat map of max_a q(s, a) on the map; returns the image (for a colour bar).
 
     The colour scale leaves out the goal: it is terminal, so its row of ``q`` is never a
@@ -60,14 +57,12 @@ def draw_values(ax: Axes, env: FourRooms, q: np.ndarray, title: str,
     cmap.set_bad(_WALL_COLOUR)
     values = q.max(axis=1)  # [n_states]
     others = np.delete(values, env.goal_state)
-    image = ax.imshow(value_grid(env, values), cmap=cmap, vmin=min(others.min(), 0.0),
-                      vmax=others.max())
+    image = ax.imshow(value_grid(env, values), cmap=cmap, vmin=min(others.min(), 0.0), vmax=others.max())
     _frame(ax, env, title, old_goal)
     return image
 
 
-def draw_policy(ax: Axes, env: FourRooms, q: np.ndarray, title: str,
-                old_goal: int | None = None) -> None:
+def draw_policy(ax: Axes, env: FourRooms, q: np.ndarray, title: str, old_goal: int | None = None) -> None:
     """Arrows of the greedy actions of ``q``: one long arrow, or a fork of short ones for ties.
 
     States where every action ties (no preference, e.g. untrained) get no arrow.
@@ -82,5 +77,14 @@ def draw_policy(ax: Axes, env: FourRooms, q: np.ndarray, title: str,
         for a in tied:
             dr, dc = ACTION_DELTAS[a] * (0.7 if len(tied) == 1 else 0.4)
             r0, c0 = (r - dr / 2, c - dc / 2) if len(tied) == 1 else (r, c)
-            ax.arrow(c0, r0, dc, dr, head_width=0.18, head_length=0.14,
-                     length_includes_head=True, color="black", linewidth=0.8)
+            ax.arrow(
+                c0,
+                r0,
+                dc,
+                dr,
+                head_width=0.18,
+                head_length=0.14,
+                length_includes_head=True,
+                color="black",
+                linewidth=0.8,
+            )

@@ -1,4 +1,5 @@
 """The SAC-family actor: a tanh-squashed Gaussian policy as a TorchRL ``ProbabilisticActor``."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -24,7 +25,12 @@ def make_actor(
     """
     action_dim = action_spec.shape[-1]
     net = nn.Sequential(
-        MLP(in_features=observation_dim, out_features=2 * action_dim, num_cells=list(num_cells), activation_class=nn.ReLU),
+        MLP(
+            in_features=observation_dim,
+            out_features=2 * action_dim,
+            num_cells=list(num_cells),
+            activation_class=nn.ReLU,
+        ),
         NormalParamExtractor(scale_mapping="biased_softplus_1.0", scale_lb=scale_lb),
     )
     params = TensorDictModule(net, in_keys=[observation_key], out_keys=["loc", "scale"])

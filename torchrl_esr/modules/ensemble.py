@@ -6,8 +6,10 @@ Every parameter carries a leading member dimension ``n``: a layer's weight is
 member by member (the loop path), which gives the same numbers and exists to check
 the vectorised path and to benchmark it.
 """
+
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -70,7 +72,10 @@ class EnsembleLinear(nn.Module):
         return F.linear(x, weight[k].T, None if bias is None else bias[k, 0])
 
     def extra_repr(self) -> str:
-        return f"num_members={self.num_members}, in_features={self.in_features}, out_features={self.out_features}, bias={self.bias is not None}"
+        return (
+            f"num_members={self.num_members}, in_features={self.in_features}, "
+            f"out_features={self.out_features}, bias={self.bias is not None}"
+        )
 
 
 class EnsembleLayerNorm(nn.Module):
@@ -132,7 +137,7 @@ class EnsembleMLP(nn.Module):
         self.vectorized = vectorized
         widths = [in_features, *num_cells]
         self.hidden = nn.ModuleList(
-            EnsembleLinear(num_members, w_in, w_out) for w_in, w_out in zip(widths[:-1], widths[1:])
+            EnsembleLinear(num_members, w_in, w_out) for w_in, w_out in itertools.pairwise(widths)
         )
         self.norms = nn.ModuleList(EnsembleLayerNorm(num_members, w) for w in num_cells) if layer_norm else None
         self.activation = activation()

@@ -1,4 +1,5 @@
 """Build the ESR-O2O networks from an environment's or a dataset's specs."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence

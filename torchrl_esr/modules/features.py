@@ -1,4 +1,5 @@
 """Basic features phi(s, a, s') whose discounted sums the successor features predict."""
+
 from __future__ import annotations
 
 from typing import Literal
@@ -28,9 +29,7 @@ class BasicFeature(nn.Module):
         """Width of phi for the given observation and action widths."""
         return observation_dim + action_dim if self.kind == "observation_action" else observation_dim
 
-    def forward(
-        self, observation: torch.Tensor, action: torch.Tensor, next_observation: torch.Tensor
-    ) -> torch.Tensor:
+    def forward(self, observation: torch.Tensor, action: torch.Tensor, next_observation: torch.Tensor) -> torch.Tensor:
         if self.kind == "observation":
             return observation
         if self.kind == "next_observation":

@@ -1,4 +1,5 @@
 """TensorDict modules for ensembles of successor features and of the Q heads reading them."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -73,7 +74,9 @@ class SuccessorFeatureEnsemble(_Ensemble):
         self.feature_dim = feature_dim
         self.net = EnsembleMLP(num_members, observation_dim + action_dim, feature_dim, num_cells)
 
-    def features(self, observation: torch.Tensor, action: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
+    def features(
+        self, observation: torch.Tensor, action: torch.Tensor, params: TensorDictBase | None = None
+    ) -> torch.Tensor:
         """psi_k(s, a) for every member: ``[*B, o], [*B, a] -> [n, *B, feature_dim]``.
 
         ``params``: other parameters of this module's structure (``TensorDict.from_module``),

@@ -1,4 +1,5 @@
 """AWAC: advantage-weighted actor-critic (Nair et al., 2020), as a TorchRL LossModule."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,14 +7,13 @@ from typing import Literal
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import dispatch, ProbabilisticTensorDictSequential, TensorDictModule
+from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
 from tensordict.utils import NestedKey
-
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives.common import LossModule
 from torchrl.objectives.utils import _vmap_func, distance_loss
 
-from torchrl_esr.objectives.baseline_utils import check_probabilistic_actor, TDValueEstimatorMixin
+from torchrl_esr.objectives.baseline_utils import TDValueEstimatorMixin, check_probabilistic_actor
 
 
 class AWACLoss(TDValueEstimatorMixin, LossModule):
@@ -109,9 +109,7 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         self.reduction = reduction
         self.num_qvalue_nets = num_qvalue_nets
         self.convert_to_functional(actor_network, "actor_network", create_target_params=False)
-        self.convert_to_functional(
-            qvalue_network, "qvalue_network", num_qvalue_nets, create_target_params=True
-        )
+        self.convert_to_functional(qvalue_network, "qvalue_network", num_qvalue_nets, create_target_params=True)
         self._make_vmap()
 
     def _make_vmap(self) -> None:
@@ -138,8 +136,9 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         return self._vmap_qvalue_networkN0(td_q, params).get(self.tensor_keys.state_action_value).squeeze(-1)
 
     def _sample_action(self, tensordict: TensorDictBase) -> torch.Tensor:
-        with set_exploration_type(ExplorationType.RANDOM), self.actor_network_params.to_module(
-            self.actor_network, preserve_module_state=False
+        with (
+            set_exploration_type(ExplorationType.RANDOM),
+            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
         ):
             return self.actor_network.get_dist(tensordict).sample()
 

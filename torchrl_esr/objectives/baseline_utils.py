@@ -5,6 +5,7 @@ TorchRL ``make_value_estimator`` contract (TD0 by default), and helpers that eva
 :class:`~torchrl.modules.ProbabilisticActor` over a stack of parameters in one
 vmapped call.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -16,8 +17,7 @@ from tensordict.nn import (
     TensorDictSequential,
 )
 from torch import distributions as d
-
-from torchrl.objectives.utils import _vmap_func, dispatch_value_estimator, ValueEstimators
+from torchrl.objectives.utils import ValueEstimators, _vmap_func, dispatch_value_estimator
 
 
 class TDValueEstimatorMixin:

@@ -1,4 +1,5 @@
 """Cal-QL: calibrated conservative Q-learning (Nakamoto et al., 2023) on top of TorchRL's CQLLoss."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -8,7 +9,6 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import dispatch
 from tensordict.utils import NestedKey
-
 from torchrl.objectives import CQLLoss
 from torchrl.objectives.value.functional import reward2go
 

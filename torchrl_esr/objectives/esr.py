@@ -1,4 +1,5 @@
 """ESRLoss: the losses of ESR-O2O (ensemble successor representations) as a TorchRL LossModule."""
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
 from torchrl.modules.distributions.utils import rsample_and_log_prob
 from torchrl.objectives.common import LossModule
-from torchrl.objectives.utils import _cache_values, dispatch_value_estimator, ValueEstimators
+from torchrl.objectives.utils import ValueEstimators, _cache_values, dispatch_value_estimator
 
 from torchrl_esr.modules.features import BasicFeature, FeatureKind
 from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
@@ -75,11 +76,14 @@ class ESRLoss(LossModule):
 
     Examples:
         >>> from torchrl_esr.modules import make_esr_networks, specs_from_dims
-        >>> nets = make_esr_networks(*specs_from_dims(3, 2), num_members=4, sf_cells=(16,), head_cells=(16,), actor_cells=(16,))
+        >>> nets = make_esr_networks(
+        ...     *specs_from_dims(3, 2), num_members=4, sf_cells=(16,), head_cells=(16,), actor_cells=(16,)
+        ... )
         >>> loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, feature=nets.feature)
         >>> batch = TensorDict({"observation": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1,
         ...     "next": {"observation": torch.randn(8, 3), "reward": torch.randn(8, 1),
-        ...              "done": torch.zeros(8, 1, dtype=torch.bool), "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
+        ...              "done": torch.zeros(8, 1, dtype=torch.bool),
+        ...              "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
         >>> out = loss(batch)
         >>> sorted(k for k in out.keys() if k.startswith("loss_"))
         ['loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_sr']

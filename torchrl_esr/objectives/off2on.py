@@ -6,6 +6,7 @@
 - :class:`DensityRatioLoss` and :func:`balanced_priorities`: the density-ratio network
   w(s, a) ~ d_online / d_offline and the replay priorities computed from it.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,9 +15,8 @@ from typing import Literal
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import dispatch, ProbabilisticTensorDictSequential, TensorDictModule, TensorDictModuleBase
+from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, TensorDictModuleBase, dispatch
 from tensordict.utils import NestedKey
-
 from torchrl.data import Composite
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
@@ -25,11 +25,11 @@ from torchrl.objectives.common import LossModule
 from torchrl.objectives.utils import _vmap_func, distance_loss
 
 from torchrl_esr.objectives.baseline_utils import (
+    TDValueEstimatorMixin,
     actor_params_module,
     check_probabilistic_actor,
     make_vmapped_dist,
     moment_match,
-    TDValueEstimatorMixin,
 )
 
 

@@ -4,13 +4,13 @@ The offline IQL policy pi_0 is frozen; a new policy pi_1 is trained online with 
 losses (:class:`PEXLoss`), and the agent acts with the policy set {pi_0, pi_1}
 (:class:`PEXPolicy`), choosing between their proposals by the critic.
 """
+
 from __future__ import annotations
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, TensorDictModuleBase
 from tensordict.utils import NestedKey
-
 from torchrl.envs.utils import ExplorationType, exploration_type, set_exploration_type
 from torchrl.objectives import IQLLoss
 from torchrl.objectives.utils import _vmap_func
@@ -131,7 +131,9 @@ class PEXPolicy(TensorDictModuleBase):
         params = self.qvalue_params if self.qvalue_params.ndim else self.qvalue_params.unsqueeze(0)
         return self._vmap_q(td_q, params).get(self.state_action_value_key).min(0).values.squeeze(-1)
 
-    def selection_probs(self, tensordict: TensorDictBase, action_0: torch.Tensor, action_1: torch.Tensor) -> torch.Tensor:
+    def selection_probs(
+        self, tensordict: TensorDictBase, action_0: torch.Tensor, action_1: torch.Tensor
+    ) -> torch.Tensor:
         """``softmax(inv_temperature * [Q(s, a_0), Q(s, a_1)])``, shape ``[*batch, 2]``."""
         q = torch.stack([self._min_q(tensordict, action_0), self._min_q(tensordict, action_1)], -1)  # [*batch, 2]
         return torch.softmax(self.inv_temperature * q, dim=-1)
@@ -139,7 +141,11 @@ class PEXPolicy(TensorDictModuleBase):
     @torch.no_grad()
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Write the chosen action, ``pex_probs`` and ``pex_choice`` into ``tensordict``."""
-        deterministic = exploration_type() in (ExplorationType.DETERMINISTIC, ExplorationType.MODE, ExplorationType.MEAN)
+        deterministic = exploration_type() in (
+            ExplorationType.DETERMINISTIC,
+            ExplorationType.MODE,
+            ExplorationType.MEAN,
+        )
         obs = tensordict.select(*self.in_keys, strict=False)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             action_0 = self.offline_actor(obs.copy()).get(self.action_key)  # [*batch, act]

@@ -1,13 +1,13 @@
 """PROTO (Li et al., 2023): SAC with an annealed trust region to a slowly moving copy of the policy."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import dispatch, ProbabilisticTensorDictSequential, TensorDictModule
+from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
 from tensordict.utils import NestedKey
-
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SACLoss
 from torchrl.objectives.sac import compute_rsample_log_prob
@@ -106,10 +106,13 @@ class PROTOLoss(SACLoss):
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         """SAC's actor loss plus the trust-region term to pi_bar."""
-        with set_exploration_type(ExplorationType.RANDOM), self.actor_network_params.to_module(
-            self.actor_network, preserve_module_state=False
+        with (
+            set_exploration_type(ExplorationType.RANDOM),
+            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
         ):
-            action, log_prob = compute_rsample_log_prob(self.actor_network.get_dist(tensordict))  # [batch, act], [batch]
+            action, log_prob = compute_rsample_log_prob(
+                self.actor_network.get_dist(tensordict)
+            )  # [batch, act], [batch]
         log_ratio = log_prob - self._log_prob_bar(tensordict, action)  # [batch]
         td_q = tensordict.select(*self.qvalue_network.in_keys, strict=False)
         td_q.set(self.tensor_keys.action, action)
@@ -129,8 +132,9 @@ class PROTOLoss(SACLoss):
         tensordict = tensordict.clone(False)
         with torch.no_grad():
             next_td = tensordict.get("next").copy()
-            with set_exploration_type(ExplorationType.RANDOM), self.actor_network_params.to_module(
-                self.actor_network, preserve_module_state=False
+            with (
+                set_exploration_type(ExplorationType.RANDOM),
+                self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
             ):
                 next_action, next_log_prob = compute_rsample_log_prob(self.actor_network.get_dist(next_td))
             next_log_ratio = next_log_prob - self._log_prob_bar(next_td, next_action)  # [batch]
@@ -138,9 +142,9 @@ class PROTOLoss(SACLoss):
             next_q = self._vmap_qnetworkN0(next_td, self.target_qvalue_network_params).get(
                 self.tensor_keys.state_action_value
             )  # [num_qvalue_nets, batch, 1]
-            next_value = next_q.min(0).values - (
-                self._alpha * next_log_prob + self.tau_on * next_log_ratio
-            ).unsqueeze(-1)  # [batch, 1]
+            next_value = next_q.min(0).values - (self._alpha * next_log_prob + self.tau_on * next_log_ratio).unsqueeze(
+                -1
+            )  # [batch, 1]
             tensordict.set(("next", self.value_estimator.tensor_keys.value), next_value)
             return self.value_estimator.value_estimate(tensordict).squeeze(-1)
 

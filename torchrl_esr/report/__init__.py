@@ -17,10 +17,10 @@ from torchrl_esr.report.scalars import find_scalars_dir, read_scalars
 from torchrl_esr.report.table import format_score_table, score_summary, score_table
 
 __all__ = [
-    "Aggregate",
-    "CurveAggregate",
     "OFFLINE_EVAL_KEY",
     "ONLINE_EVAL_KEY",
+    "Aggregate",
+    "CurveAggregate",
     "aggregate",
     "aggregate_curves",
     "few_seeds_note",

@@ -139,9 +139,7 @@ def _check_scores(name: str, scores: np.ndarray, ndim: int, layout: str) -> np.n
     if 0 in array.shape:
         raise ValueError(f"scores of '{name}' are empty (shape {array.shape}); expected {layout}")
     if not np.all(np.isfinite(array)):
-        raise ValueError(
-            f"scores of '{name}' contain NaN or inf; drop the failed runs before aggregating"
-        )
+        raise ValueError(f"scores of '{name}' contain NaN or inf; drop the failed runs before aggregating")
     return array
 
 
@@ -179,9 +177,7 @@ def aggregate(
         ``{algo: Aggregate}`` in the order of ``scores``.
     """
     _check_confidence(confidence, reps)
-    checked = {
-        algo: _check_scores(algo, s, 2, "[seeds, tasks]") for algo, s in scores.items()
-    }
+    checked = {algo: _check_scores(algo, s, 2, "[seeds, tasks]") for algo, s in scores.items()}
     library, _ = _rliable()
     with _seeded_numpy_global_rng(seed):
         points, intervals = library.get_interval_estimates(
@@ -233,9 +229,7 @@ def aggregate_curves(
         ``{algo: CurveAggregate}`` with ``iqm [steps]`` and ``ci [2, steps]``.
     """
     _check_confidence(confidence, reps)
-    checked = {
-        algo: _check_scores(algo, c, 3, "[seeds, tasks, steps]") for algo, c in curves.items()
-    }
+    checked = {algo: _check_scores(algo, c, 3, "[seeds, tasks, steps]") for algo, c in curves.items()}
     library, _ = _rliable()
     with _seeded_numpy_global_rng(seed):
         points, intervals = library.get_interval_estimates(

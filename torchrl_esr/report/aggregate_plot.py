@@ -59,14 +59,12 @@ def plot_aggregate_curves(
     for algo, agg in aggregates.items():
         seeds = f"{agg.seeds} seed" + ("s" if agg.seeds != 1 else "")
         (line,) = ax.plot(steps, agg.iqm, label=f"{algo} ({seeds})")
-        ax.fill_between(steps, agg.ci[0], agg.ci[1], color=line.get_color(), alpha=0.2,
-                        linewidth=0)
+        ax.fill_between(steps, agg.ci[0], agg.ci[1], color=line.get_color(), alpha=0.2, linewidth=0)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 20k, 1M
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize="small",
-              title=f"IQM, shaded: {confidence:.0%} CI", title_fontsize="small")
+    ax.legend(loc="best", fontsize="small", title=f"IQM, shaded: {confidence:.0%} CI", title_fontsize="small")
     if title is not None:
         ax.set_title(title)
     out_png = Path(out_png)

@@ -83,10 +83,8 @@ def plot_learning_curve(
         )
 
     phases = [  # (curve, colour, legend label, x label), left to right
-        (offline, OFFLINE_COLOR, f"offline pre-training on {offline_task}",
-         f"offline gradient steps ({offline_task})"),
-        (online, ONLINE_COLOR, f"online fine-tuning on {online_task}",
-         f"online environment steps ({online_task})"),
+        (offline, OFFLINE_COLOR, f"offline pre-training on {offline_task}", f"offline gradient steps ({offline_task})"),
+        (online, ONLINE_COLOR, f"online fine-tuning on {online_task}", f"online environment steps ({online_task})"),
     ]
     phases = [phase for phase in phases if phase[0] is not None]
     fig = Figure(figsize=(9.0 if len(phases) == 2 else 5.5, 4.0))
@@ -109,8 +107,14 @@ def plot_learning_curve(
         online_ax.set_xlim(left=-SWITCH_MARGIN * max(float(online[-1, 0]), 1.0))
     handles = [h for ax in axes for h in ax.get_legend_handles_labels()[0]]
     # Below the axes, so it never hides a curve.
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
-               ncol=len(handles), fontsize="small", frameon=False)
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=len(handles),
+        fontsize="small",
+        frameon=False,
+    )
     if title is not None:
         fig.suptitle(title)
     out_png = Path(out_png)

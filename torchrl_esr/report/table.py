@@ -34,9 +34,7 @@ def _phase_scores(algo: str, env: str, cell: Mapping, phase: str) -> np.ndarray 
     """The ``[seeds]`` scores of one phase, or None when the phase was not run."""
     unknown = set(cell) - set(PHASES)
     if unknown:
-        raise ValueError(
-            f"results['{algo}']['{env}'] has keys {sorted(unknown)}; expected only {PHASES}"
-        )
+        raise ValueError(f"results['{algo}']['{env}'] has keys {sorted(unknown)}; expected only {PHASES}")
     values = cell.get(phase)
     if values is None:
         return None
@@ -62,16 +60,16 @@ def _one(scores: np.ndarray, **kwargs) -> dict:
 
 def _overall(algo: str, per_env: Mapping, envs: list[str], phase: str, **kwargs):
     """``(aggregate dict or None, note or None)`` of one phase over all envs, seeds stratified."""
-    columns = [_phase_scores(algo, env, per_env[env], phase) if env in per_env else None
-               for env in envs]
+    columns = [_phase_scores(algo, env, per_env[env], phase) if env in per_env else None for env in envs]
     if all(c is None for c in columns):
         return None, None
     if any(c is None for c in columns):
         return None, f"{algo} has no {phase} scores on some envs, so no {phase} score over envs"
     seed_counts = sorted({len(c) for c in columns})
     if len(seed_counts) > 1:
-        return None, (f"{algo} has {seed_counts} {phase} seeds across envs; the IQM over envs "
-                      "needs the same seeds on every env")
+        return None, (
+            f"{algo} has {seed_counts} {phase} seeds across envs; the IQM over envs needs the same seeds on every env"
+        )
     return _one(np.stack(columns, axis=1), **kwargs), None  # [seeds, envs]
 
 
@@ -95,9 +93,7 @@ def score_summary(
         "overall" (only with more than one env) aggregates ``[seeds, envs]``.
     """
     if not results:
-        raise ValueError(
-            "results is empty; pass {algo: {env: {'offline': [...], 'online': [...]}}}"
-        )
+        raise ValueError("results is empty; pass {algo: {env: {'offline': [...], 'online': [...]}}}")
     kwargs = {"reps": reps, "confidence": confidence, "seed": seed}
     envs = _env_order(results)
     algos = {}
@@ -109,9 +105,7 @@ def score_summary(
                 scores = _phase_scores(algo, env, cell, phase)
                 phases[phase] = None if scores is None else _one(scores[:, None], **kwargs)
             if phases["offline"] is None and phases["online"] is None:
-                raise ValueError(
-                    f"results['{algo}']['{env}'] has neither offline nor online scores"
-                )
+                raise ValueError(f"results['{algo}']['{env}'] has neither offline nor online scores")
             cells[env] = phases
         entry = {"envs": cells, "overall": None, "overall_notes": []}
         if len(envs) > 1:
@@ -142,8 +136,7 @@ def _format_agg(agg: dict | None, decimals: int, footnotes: _Footnotes) -> str:
     if agg is None:
         return MISSING
     low, high = agg["iqm_ci"]
-    return (f"{agg['iqm']:.{decimals}f} [{low:.{decimals}f}, {high:.{decimals}f}]"
-            f"{footnotes.marker(agg['note'])}")
+    return f"{agg['iqm']:.{decimals}f} [{low:.{decimals}f}, {high:.{decimals}f}]{footnotes.marker(agg['note'])}"
 
 
 def _format_cell(phases: Mapping | None, decimals: int, footnotes: _Footnotes) -> str:
@@ -155,8 +148,7 @@ def _format_cell(phases: Mapping | None, decimals: int, footnotes: _Footnotes) -
 
 
 def _seeds_label(entry: Mapping) -> str:
-    counts = sorted({agg["seeds"] for phases in entry["envs"].values()
-                     for agg in phases.values() if agg is not None})
+    counts = sorted({agg["seeds"] for phases in entry["envs"].values() for agg in phases.values() if agg is not None})
     span = str(counts[0]) if len(counts) == 1 else f"{counts[0]}–{counts[-1]}"
     return f"{span} seed" + ("" if counts == [1] else "s")
 
@@ -171,12 +163,12 @@ def format_score_table(summary: Mapping, *, decimals: int = 1) -> str:
     footnotes = _Footnotes()
     algos = summary["algos"]
     header = ["env"] + [f"{algo} ({_seeds_label(entry)})" for algo, entry in algos.items()]
-    rows = [[env] + [_format_cell(entry["envs"].get(env), decimals, footnotes)
-                     for entry in algos.values()]
-            for env in summary["envs"]]
+    rows = [
+        [env] + [_format_cell(entry["envs"].get(env), decimals, footnotes) for entry in algos.values()]
+        for env in summary["envs"]
+    ]
     if len(summary["envs"]) > 1:
-        rows.append([OVERALL_ROW] + [_format_cell(entry["overall"], decimals, footnotes)
-                                     for entry in algos.values()])
+        rows.append([OVERALL_ROW] + [_format_cell(entry["overall"], decimals, footnotes) for entry in algos.values()])
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     lines.append("")

@@ -5,6 +5,7 @@ and returns detached metrics, ``policy`` acts in the env, ``start_finetuning()``
 switch from the offline to the online phase, and ``state_modules``/``state_optimizers``
 name what a checkpoint must hold.
 """
+
 from __future__ import annotations
 
 from typing import Protocol
@@ -59,7 +60,9 @@ class LossAgent:
     name = "loss"
     pretrains = True
 
-    def __init__(self, loss: LossModule, policy: TensorDictModuleBase, *, lr: float, tau: float | None, compile: bool = False):
+    def __init__(
+        self, loss: LossModule, policy: TensorDictModuleBase, *, lr: float, tau: float | None, compile: bool = False
+    ):
         self.loss = loss
         self.policy = policy
         self.lr = lr
@@ -110,8 +113,12 @@ class ESRAgent(LossAgent):
 
     name = "esr"
 
-    def __init__(self, networks: ESRNetworks, *, lr: float, tau: float, gamma: float, compile: bool = False, **loss_kwargs):
-        loss = ESRLoss(networks.actor, networks.successor_features, networks.qvalue, feature=networks.feature, **loss_kwargs)
+    def __init__(
+        self, networks: ESRNetworks, *, lr: float, tau: float, gamma: float, compile: bool = False, **loss_kwargs
+    ):
+        loss = ESRLoss(
+            networks.actor, networks.successor_features, networks.qvalue, feature=networks.feature, **loss_kwargs
+        )
         loss.make_value_estimator(gamma=gamma)
         super().__init__(loss, networks.actor, lr=lr, tau=tau, compile=compile)
         self.networks = networks

@@ -3,6 +3,7 @@
 Each takes plain values or a config section and returns one thing; the recipe reads top
 to bottom as the experiment.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -52,7 +53,9 @@ def check_config(cfg: Mapping) -> TaskPair:
         raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
     data_mode = resolve_finetune_data(cfg["finetune"]["data"], pair, algo.get("finetune_data"))
     if data_mode == "relabeled" and pair.family not in ("walker", "quadruped", "jaco", "reacher"):
-        raise ConfigError(f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric.")
+        raise ConfigError(
+            f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric."
+        )
     return pair
 
 
@@ -78,8 +81,9 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineD
     if is_project_id and not minari_dataset_dir(source, root).exists():
         if not dataset_cfg.get("collect_if_missing"):
             raise DatasetError(
-                f"The offline dataset {source} does not exist under {minari_dataset_dir(source, root).parent}. Make it with\n"
-                f"    python recipes/collect_dataset.py env={pair.name} frames={dataset_cfg['collect_frames']} namespace={namespace}"
+                f"The offline dataset {source} does not exist under {minari_dataset_dir(source, root).parent}. "
+                f"Make it with\n    python recipes/collect_dataset.py env={pair.name} "
+                f"frames={dataset_cfg['collect_frames']} namespace={namespace}"
                 + (f" root={root}" if root else "")
                 + "\nor rerun with dataset.collect_if_missing=true, or point dataset.source at a UTDS folder, "
                 "a D4RL .hdf5 file or a Minari id."
@@ -88,9 +92,14 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, seed: int) -> OfflineD
         td3 = collect.pop("td3", None)
         if td3 is not None:
             collect["settings"] = TD3Settings(**td3)
-        collect_levels(pair.family, pair.offline_task, dataset_cfg["collect_frames"], seed, root, namespace=namespace, **collect)
+        collect_levels(
+            pair.family, pair.offline_task, dataset_cfg["collect_frames"], seed, root, namespace=namespace, **collect
+        )
     dataset = load_dataset(
-        source, root=root, expected_obs_dim=obs_dim, expected_action_dim=action_dim,
+        source,
+        root=root,
+        expected_obs_dim=obs_dim,
+        expected_action_dim=action_dim,
         drop_invalid=dataset_cfg.get("drop_invalid", False),
     )
     if is_project_id:
@@ -107,9 +116,19 @@ def _check_collection_settings(dataset: OfflineDataset, dataset_cfg: Mapping) ->
     if dataset.metadata.get("algorithm") != "td3":
         return
     td3 = (dataset_cfg.get("collect") or {}).get("td3") or {}
-    wanted = {"frames": dataset_cfg["collect_frames"], **{f"td3.{k}": v for k, v in dataclasses.asdict(TD3Settings(**td3)).items()}}
-    stored = {"frames": dataset.metadata.get("frames"), **{f"td3.{k}": v for k, v in dataset.metadata.get("td3", {}).items()}}
-    differences = [f"{key}: dataset {stored.get(key)!r}, config {value!r}" for key, value in wanted.items() if stored.get(key) != value]
+    wanted = {
+        "frames": dataset_cfg["collect_frames"],
+        **{f"td3.{k}": v for k, v in dataclasses.asdict(TD3Settings(**td3)).items()},
+    }
+    stored = {
+        "frames": dataset.metadata.get("frames"),
+        **{f"td3.{k}": v for k, v in dataset.metadata.get("td3", {}).items()},
+    }
+    differences = [
+        f"{key}: dataset {stored.get(key)!r}, config {value!r}"
+        for key, value in wanted.items()
+        if stored.get(key) != value
+    ]
     if differences:
         raise DatasetError(
             f"The dataset {dataset.dataset_id} was collected with other settings than this config asks for "
@@ -230,7 +249,9 @@ def make_logger(logger_cfg: Mapping, run_dir: Path):
     csv = get_logger("csv", logger_name=log_dir, experiment_name="metrics")
     if not logger_cfg.get("extra"):
         return csv
-    extra = get_logger(logger_cfg["extra"], logger_name=log_dir, experiment_name="metrics", **logger_cfg.get("kwargs", {}))
+    extra = get_logger(
+        logger_cfg["extra"], logger_name=log_dir, experiment_name="metrics", **logger_cfg.get("kwargs", {})
+    )
     return FanOutLogger([csv, extra])
 
 
@@ -245,4 +266,6 @@ def set_threads(threads: int | None) -> None:
     """Use ``threads`` intra-op threads (``None``: PyTorch's default)."""
     if threads:
         torch.set_num_threads(threads)
+
+
 import torchrl_esr.train.baselines  # noqa: E402,F401  (registers the baselines in AGENTS)

@@ -69,10 +69,7 @@ CHECKPOINT_DIR = "checkpoints"
 _PREFIX = "checkpoint"
 _FILE_SIZES = "file_sizes.json"
 _STATE_KEYS = ("modules", "optimizers", "buffers", "progress")
-_RESUME_FIX = (
-    "Point run_dir at the folder of the run you mean to resume, or start a fresh run "
-    "without resume=true."
-)
+_RESUME_FIX = "Point run_dir at the folder of the run you mean to resume, or start a fresh run without resume=true."
 
 
 def save_checkpoint(run_dir: str | Path, state: Mapping[str, Any], *, keep_last: int = 2) -> Path:
@@ -98,9 +95,7 @@ def save_checkpoint(run_dir: str | Path, state: Mapping[str, Any], *, keep_last:
     buffers = state.get("buffers", {})
     empty = sorted(name for name, buffer in buffers.items() if len(buffer) == 0)
     metadata = {"progress": dict(state.get("progress", {})), "empty_buffers": empty}
-    unsealed = _bind(state, skip_buffers=empty).save(
-        directory / f".{path.name}.unsealed", metadata=metadata
-    )
+    unsealed = _bind(state, skip_buffers=empty).save(directory / f".{path.name}.unsealed", metadata=metadata)
     sizes = {
         file.relative_to(unsealed).as_posix(): file.stat().st_size
         for file in sorted(unsealed.rglob("*"))
@@ -114,9 +109,7 @@ def save_checkpoint(run_dir: str | Path, state: Mapping[str, Any], *, keep_last:
     return path
 
 
-def load_checkpoint(
-    path: str | Path, state_like: Mapping[str, Any], *, restore_rng: bool = True
-) -> dict:
+def load_checkpoint(path: str | Path, state_like: Mapping[str, Any], *, restore_rng: bool = True) -> dict:
     """Restore the objects of ``state_like`` in place from the checkpoint at ``path``.
 
     ``state_like`` has the layout of :func:`save_checkpoint`'s ``state`` (its
@@ -207,9 +200,7 @@ def _check_file_sizes(path: Path) -> None:
     try:
         sizes = json.loads((path / _FILE_SIZES).read_text())
     except (OSError, json.JSONDecodeError) as error:
-        raise CheckpointError(
-            f"{path / _FILE_SIZES} is missing or unreadable ({error}). {_RESUME_FIX}"
-        ) from error
+        raise CheckpointError(f"{path / _FILE_SIZES} is missing or unreadable ({error}). {_RESUME_FIX}") from error
     for name, size in sizes.items():
         file = path / name
         found = file.stat().st_size if file.is_file() else None

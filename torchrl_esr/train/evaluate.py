@@ -1,4 +1,5 @@
 """Deterministic evaluation: N episodes, mean return, success rate and normalised score."""
+
 from __future__ import annotations
 
 import numpy as np

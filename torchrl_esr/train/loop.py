@@ -6,6 +6,7 @@ phase runs in segments of whole episodes, each with a fresh ``Collector`` whose 
 seeded from the segment index, so a run resumed at a segment boundary collects exactly
 the transitions an uninterrupted run would have.
 """
+
 from __future__ import annotations
 
 import sys
@@ -13,10 +14,10 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
-from tqdm.auto import tqdm
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import Logger
+from tqdm.auto import tqdm
 
 from torchrl_esr.train.agent import Agent, as_metrics
 
@@ -134,7 +135,9 @@ def finetune(
         evaluate: evaluated every ``eval_every`` frames and at the end.
     """
     if segment_frames % frames_per_batch:
-        raise ValueError(f"segment_frames ({segment_frames}) must be a multiple of frames_per_batch ({frames_per_batch}).")
+        raise ValueError(
+            f"segment_frames ({segment_frames}) must be a multiple of frames_per_batch ({frames_per_batch})."
+        )
     bar = _bar(frames, progress.online_frames, "online fine-tuning", "frame", show_progress)
     last_eval = progress.online_evals[-1][1] if progress.online_evals else None
     started = time.perf_counter() - progress.online_seconds

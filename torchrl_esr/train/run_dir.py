@@ -4,6 +4,7 @@ Nothing in an existing run is overwritten by a new run: starting a run in a fold
 holds one is an error unless ``resume=true``, and resuming checks that the config is the
 one the run started with.
 """
+
 from __future__ import annotations
 
 import json
@@ -123,12 +124,15 @@ def load_pretrained(path: str | Path, modules: dict[str, torch.nn.Module], *, id
     """
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"pretrained={path} does not exist. Point it at the pretrained.pt of a finished offline phase.")
+        raise ConfigError(
+            f"pretrained={path} does not exist. Point it at the pretrained.pt of a finished offline phase."
+        )
     saved = torch.load(path, map_location="cpu", weights_only=False)
     changed = config_differences(saved["identity"], identity)
     if changed:
         raise ConfigError(
-            f"{path} was pre-trained with other settings: " + "; ".join(changed)
+            f"{path} was pre-trained with other settings: "
+            + "; ".join(changed)
             + ". Use the same env, algo and network settings, or pre-train again."
         )
     for name, module in modules.items():

@@ -1,4 +1,5 @@
 """The ``summary.json`` of a run: scores on M_i and M_j, budgets, wall time and speed."""
+
 from __future__ import annotations
 
 from torchrl_esr.data import OfflineDataset
@@ -10,7 +11,9 @@ def _rate(count: int, seconds: float) -> float | None:
     return count / seconds if seconds > 0 else None
 
 
-def run_summary(config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress, process_seconds: float) -> dict:
+def run_summary(
+    config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress, process_seconds: float
+) -> dict:
     """Everything a results table needs from one run (scores are evaluation means)."""
     offline_final = progress.offline_evals[-1][1] if progress.offline_evals else None
     online_final = progress.online_evals[-1][1] if progress.online_evals else None

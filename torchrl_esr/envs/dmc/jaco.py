@@ -34,9 +34,7 @@ def _environment(target, time_limit, random):
         hand=robots.make_hand(obs_settings=observations.PERFECT_FEATURES),
         target=target,
     )
-    return composer.Environment(
-        task, time_limit=time_limit, random_state=random, strip_singleton_obs_buffer_dim=True
-    )
+    return composer.Environment(task, time_limit=time_limit, random_state=random, strip_singleton_obs_buffer_dim=True)
 
 
 @SUITE.add()

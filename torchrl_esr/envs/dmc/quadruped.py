@@ -33,9 +33,7 @@ class Physics(quadruped.Physics):
 def _environment(task, time_limit):
     xml_string = quadruped.make_model(floor_size=_FLOOR_SIZE)
     physics = Physics.from_xml_string(xml_string, common.ASSETS)
-    return control.Environment(
-        physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP
-    )
+    return control.Environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP)
 
 
 @SUITE.add()

@@ -42,9 +42,7 @@ class Physics(reacher.Physics):
 def _environment(target, time_limit, random):
     physics = Physics.from_xml_string(*reacher.get_model_and_assets())
     task = FixedTargetReacher(target=target, random=random)
-    return control.Environment(
-        physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP
-    )
+    return control.Environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP)
 
 
 @SUITE.add()

@@ -36,9 +36,7 @@ class Physics(walker.Physics):
 
 def _environment(task, time_limit):
     physics = Physics.from_xml_string(*walker.get_model_and_assets())
-    return control.Environment(
-        physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP
-    )
+    return control.Environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP)
 
 
 @SUITE.add()

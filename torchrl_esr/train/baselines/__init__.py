@@ -3,10 +3,11 @@
 ``algo=iql|cql|td3bc|awac|calql|pex|proto|off2on|rlpd|sac`` (configs in
 ``recipes/config/algo/``). Importing this package registers the builders.
 """
+
 from torchrl_esr.train.baselines.base import BaselineAgent
 from torchrl_esr.train.baselines.calql import CalQLAgent, CalQLFinetuneBuffer, WithMCReturn, _calql_agent
-from torchrl_esr.train.baselines.offline import CQLAgent, TD3BCAgent, _awac_agent, _cql_agent, _iql_agent, _td3bc_agent
 from torchrl_esr.train.baselines.off2on import BalancedReplay, Off2OnAgent, _off2on_agent
+from torchrl_esr.train.baselines.offline import CQLAgent, TD3BCAgent, _awac_agent, _cql_agent, _iql_agent, _td3bc_agent
 from torchrl_esr.train.baselines.online import FromScratchAgent, _rlpd_agent, _sac_agent
 from torchrl_esr.train.baselines.switching import PEXAgent, PROTOAgent, _pex_agent, _proto_agent
 from torchrl_esr.train.builders import AGENTS

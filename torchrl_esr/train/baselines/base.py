@@ -1,4 +1,5 @@
 """What the baseline agents share: specs from dims and the loss swap at the switch to online."""
+
 from __future__ import annotations
 
 import torch
@@ -27,7 +28,9 @@ class BaselineAgent(LossAgent):
 
     def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
         metrics = self.loss(batch)
-        total = sum(value for key, value in metrics.items() if key.startswith("loss_") and key not in self.ignored_losses)
+        total = sum(
+            value for key, value in metrics.items() if key.startswith("loss_") and key not in self.ignored_losses
+        )
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.optimizer.step()

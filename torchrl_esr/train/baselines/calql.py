@@ -6,6 +6,7 @@ dataset trajectory (computed once from ``("next", "done")``, looked up by the sa
 ``index``); online transitions get 0. Fine-tuning batches mix offline and online rows
 (50/50 by default, ``finetune_data: symmetric`` in ``algo/calql.yaml``).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -42,7 +43,14 @@ class CalQLFinetuneBuffer:
     ``extend`` writes to ``online_buffer`` (the buffer the recipe checkpoints).
     """
 
-    def __init__(self, online_buffer: TensorDictReplayBuffer, offline: TensorDictBase, *, batch_size: int, offline_fraction: float):
+    def __init__(
+        self,
+        online_buffer: TensorDictReplayBuffer,
+        offline: TensorDictBase,
+        *,
+        batch_size: int,
+        offline_fraction: float,
+    ):
         if not 0.0 <= offline_fraction <= 1.0:
             raise ValueError(f"offline_fraction must be in [0, 1], got {offline_fraction}.")
         self.online_buffer = online_buffer
@@ -79,7 +87,9 @@ class CalQLAgent(CQLAgent):
         super().__init__(loss, loss.actor_network, lr=lr, tau=tau, compile=compile)
         self.gamma = gamma
 
-    def prepare_buffers(self, offline_data: OfflineDataset, offline_buffer, finetune_buffer: FinetuneReplayBuffer) -> tuple:
+    def prepare_buffers(
+        self, offline_data: OfflineDataset, offline_buffer, finetune_buffer: FinetuneReplayBuffer
+    ) -> tuple:
         """Offline batches with their Monte-Carlo returns; fine-tuning batches mixed as the recipe's."""
         if finetune_buffer.mode == "relabeled":
             raise ValueError(
@@ -88,11 +98,15 @@ class CalQLAgent(CQLAgent):
             )
         data = offline_data.data
         mc_return = discounted_returns_to_go(data["next", "reward"], data["next", "done"], self.gamma)  # [N, 1]
-        offline = data.select(*TRANSITION_KEYS).set(MC_RETURN, mc_return).to(finetune_buffer.online_buffer.storage.device)
+        offline = (
+            data.select(*TRANSITION_KEYS).set(MC_RETURN, mc_return).to(finetune_buffer.online_buffer.storage.device)
+        )
         return (
             WithMCReturn(offline_buffer, mc_return.to(offline.device)),
             CalQLFinetuneBuffer(
-                finetune_buffer.online_buffer, offline, batch_size=finetune_buffer.batch_size,
+                finetune_buffer.online_buffer,
+                offline,
+                batch_size=finetune_buffer.batch_size,
                 offline_fraction=finetune_buffer.offline_fraction,
             ),
         )

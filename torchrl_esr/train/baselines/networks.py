@@ -4,6 +4,7 @@ Widths: actors use ``network.actor_cells``; critics, value functions and the Off
 density-ratio network use ``network.sf_cells`` (the width of ESR's per-member MLP, so a
 baseline critic is as wide as one ESR successor-feature member).
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -21,14 +22,24 @@ def _mlp(in_features: int, cells: Sequence[int], *, layer_norm: bool = False, ou
 
 
 def make_critics(
-    obs_dim: int, action_dim: int, cells: Sequence[int], num: int, *, layer_norm: bool = False, out_key: str = "state_action_value"
+    obs_dim: int,
+    action_dim: int,
+    cells: Sequence[int],
+    num: int,
+    *,
+    layer_norm: bool = False,
+    out_key: str = "state_action_value",
 ) -> list[ValueOperator]:
     """``num`` independently initialised Q(s, a) ValueOperators over concat(observation, action).
 
     ``layer_norm``: LayerNorm after every hidden Linear (RLPD's critics).
     """
     return [
-        ValueOperator(_mlp(obs_dim + action_dim, cells, layer_norm=layer_norm), in_keys=["observation", "action"], out_keys=[out_key])
+        ValueOperator(
+            _mlp(obs_dim + action_dim, cells, layer_norm=layer_norm),
+            in_keys=["observation", "action"],
+            out_keys=[out_key],
+        )
         for _ in range(num)
     ]
 

@@ -12,6 +12,7 @@
   transitions enter with the largest priority so far. Priorities are not checkpointed: a
   resumed run restarts them at 1 (offline) and that maximum (online).
 """
+
 from __future__ import annotations
 
 import copy
@@ -97,7 +98,9 @@ class Off2OnAgent:
 
     def __init__(self, algo: Mapping, network: Mapping, obs_dim: int, action_dim: int):
         self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
-        self.members = nn.ModuleList([make_cql_loss(algo, network, obs_dim, action_dim) for _ in range(algo["num_members"])])
+        self.members = nn.ModuleList(
+            [make_cql_loss(algo, network, obs_dim, action_dim) for _ in range(algo["num_members"])]
+        )
         self.updaters = [SoftUpdate(member, tau=algo["tau"]) for member in self.members]
         self.optimizer = torch.optim.Adam(trainable_parameters(self.members), lr=algo["lr"])
         self.loss: Off2OnLoss | None = None
@@ -111,7 +114,9 @@ class Off2OnAgent:
         params = torch.stack([member.actor_network_params.data for member in self.members])  # [N, ...]
         return Off2OnPolicy(self.members[0].actor_network, params)
 
-    def prepare_buffers(self, offline_data: OfflineDataset, offline_buffer, finetune_buffer: FinetuneReplayBuffer) -> tuple:
+    def prepare_buffers(
+        self, offline_data: OfflineDataset, offline_buffer, finetune_buffer: FinetuneReplayBuffer
+    ) -> tuple:
         """Pre-train on the recipe's offline buffer; fine-tune on balanced replay over offline ∪ online."""
         offline = offline_data.data.to(finetune_buffer.online_buffer.storage.device)
         self.replay = BalancedReplay(offline, finetune_buffer.online_buffer, batch_size=finetune_buffer.batch_size)
@@ -122,7 +127,9 @@ class Off2OnAgent:
 
     def _offline_update(self, batch: TensorDictBase) -> TensorDictBase:
         outputs = [member(batch) for member in self.members]
-        total = sum(value for out in outputs for key, value in out.items() if key.startswith("loss_") and key != "loss_actor_bc")
+        total = sum(
+            value for out in outputs for key, value in out.items() if key.startswith("loss_") and key != "loss_actor_bc"
+        )
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.optimizer.step()
@@ -191,7 +198,9 @@ class Off2OnAgent:
 
 def _off2on_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     if compile:
-        raise ValueError("algo=off2on does not support compile=true (its updates are not one compiled step); set compile=false.")
+        raise ValueError(
+            "algo=off2on does not support compile=true (its updates are not one compiled step); set compile=false."
+        )
     return Off2OnAgent(algo, network, obs_dim, action_dim)
 
 

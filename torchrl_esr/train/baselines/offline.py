@@ -4,6 +4,7 @@ Each is TorchRL's loss (IQL, CQL, TD3+BC) or this project's (AWAC, Cal-QL) behin
 :class:`~torchrl_esr.train.agent.LossAgent`; the switch to online keeps the loss and
 rebuilds the optimiser. Defaults are in ``recipes/config/algo/<name>.yaml``.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping

@@ -4,6 +4,7 @@ Both set ``pretrains = False``, so the recipe skips the offline phase. SAC learn
 online transitions only; RLPD samples 50/50 from the offline data and the online buffer
 (``finetune_data: symmetric`` in ``algo/rlpd.yaml``).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping

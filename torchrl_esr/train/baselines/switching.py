@@ -8,6 +8,7 @@
   slow EMA pi_bar of the actor (:class:`~torchrl_esr.objectives.proto.PROTOLoss`), whose
   weight ``tau_on`` is annealed linearly per online update.
 """
+
 from __future__ import annotations
 
 import copy

@@ -19,7 +19,7 @@ from torchrl_esr.data import (
 from torchrl_esr.objectives.pex import PEXPolicy
 from torchrl_esr.objectives.proto import LinearAnneal
 from torchrl_esr.train.baselines import BUILDERS, BalancedReplay, CalQLFinetuneBuffer
-from torchrl_esr.train.builders import AGENTS
+from torchrl_esr.train.registry import AGENTS
 
 REPO = Path(__file__).resolve().parents[2]
 OBS, ACT = 4, 2

@@ -1,6 +1,8 @@
-"""The one error type of ``torchrl_esr.data`` and the hints its messages share."""
+"""The hints that ``torchrl_esr.data``'s error messages share (the error type is :class:`DatasetError`)."""
 
 from __future__ import annotations
+
+from torchrl_esr.errors import DatasetError
 
 __all__ = ["ACCEPTED_LAYOUTS", "COLLECT_COMMAND", "DatasetError"]
 
@@ -14,11 +16,3 @@ ACCEPTED_LAYOUTS = (
     "(directly or in its data/ subfolder);\n"
     "  - a D4RL .hdf5 file with observations, actions, rewards, terminals, timeouts."
 )
-
-
-class DatasetError(ValueError):
-    """A dataset is missing, malformed or does not fit the target environment.
-
-    Every message names the problem and how to fix it; nothing on disk is changed
-    when it is raised.
-    """

@@ -8,6 +8,7 @@ name what a checkpoint must hold.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Protocol
 
 import torch
@@ -16,7 +17,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.objectives import LossModule, SoftUpdate
 
-from torchrl_esr.modules import ESRNetworks
+from torchrl_esr.modules import ESRNetworks, make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss
 
 
@@ -128,9 +129,37 @@ class ESRAgent(LossAgent):
         super().start_finetuning()
 
 
+def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> ESRAgent:
+    """The ESR-O2O learner of ``algo`` (``algo/esr*.yaml``) with ``network``'s widths."""
+    networks = make_esr_networks(
+        *specs_from_dims(obs_dim, action_dim),
+        num_members=algo["num_members"],
+        ensemble=algo["ensemble"],
+        head=algo["head"],
+        feature=algo["feature"],
+        sf_cells=network["sf_cells"],
+        head_cells=network["head_cells"],
+        actor_cells=network["actor_cells"],
+    )
+    return ESRAgent(
+        networks,
+        lr=algo["lr"],
+        tau=algo["tau"],
+        gamma=algo["gamma"],
+        compile=compile,
+        target=algo["target"],
+        backup_entropy=algo["backup_entropy"],
+        sr_grad_from_q=algo["sr_grad_from_q"],
+        bc_coef=algo["bc_coef"],
+        alpha_init=algo["alpha_init"],
+        fixed_alpha=algo["fixed_alpha"],
+        target_entropy=algo["target_entropy"],
+    )
+
+
 def as_metrics(values: TensorDictBase) -> dict[str, float]:
     """Scalar entries of a loss output as plain floats (for loggers and progress bars)."""
     return {key: float(value) for key, value in values.items() if value.numel() == 1}
 
 
-__all__ = ["Agent", "ESRAgent", "LossAgent", "as_metrics", "trainable_parameters"]
+__all__ = ["Agent", "ESRAgent", "LossAgent", "as_metrics", "build_esr_agent", "trainable_parameters"]

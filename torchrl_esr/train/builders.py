@@ -16,19 +16,14 @@ import torch
 from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
-from torchrl_esr.data import DatasetError, OfflineDataset, load_dataset
+from torchrl_esr.data import OfflineDataset, load_dataset
 from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id, project_level
 from torchrl_esr.data.minari_io import minari_dataset_dir
 from torchrl_esr.envs import TaskPair, env_dims, get_task_pair, make_env
-from torchrl_esr.modules import make_esr_networks, specs_from_dims
-from torchrl_esr.train.agent import Agent, ESRAgent
+from torchrl_esr.errors import ConfigError, DatasetError
+from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.evaluate import evaluate
-
-AGENTS: dict[str, Callable[..., Agent]] = {}
-
-
-class ConfigError(ValueError):
-    """An invalid run configuration, with the setting to change."""
+from torchrl_esr.train.registry import agent_builder
 
 
 def check_config(cfg: Mapping) -> TaskPair:
@@ -193,42 +188,9 @@ def make_agent(algo: Mapping, network: Mapping, pair: TaskPair, *, compile: bool
 
     Variants of one method (the ESR ablations) share its ``agent`` and differ in settings.
     """
-    name = algo.get("agent", algo["name"])
-    builder = AGENTS.get(name)
-    if builder is None:
-        raise ConfigError(f"Unknown algorithm {name!r}; available: {sorted(AGENTS)}.")
+    builder = agent_builder(algo.get("agent", algo["name"]))
     obs_dim, action_dim = env_dims(pair.family)
     return builder(algo, network, obs_dim, action_dim, compile=compile)
-
-
-def _esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    networks = make_esr_networks(
-        *specs_from_dims(obs_dim, action_dim),
-        num_members=algo["num_members"],
-        ensemble=algo["ensemble"],
-        head=algo["head"],
-        feature=algo["feature"],
-        sf_cells=network["sf_cells"],
-        head_cells=network["head_cells"],
-        actor_cells=network["actor_cells"],
-    )
-    return ESRAgent(
-        networks,
-        lr=algo["lr"],
-        tau=algo["tau"],
-        gamma=algo["gamma"],
-        compile=compile,
-        target=algo["target"],
-        backup_entropy=algo["backup_entropy"],
-        sr_grad_from_q=algo["sr_grad_from_q"],
-        bc_coef=algo["bc_coef"],
-        alpha_init=algo["alpha_init"],
-        fixed_alpha=algo["fixed_alpha"],
-        target_entropy=algo["target_entropy"],
-    )
-
-
-AGENTS["esr"] = _esr_agent
 
 
 class FanOutLogger:
@@ -266,6 +228,3 @@ def set_threads(threads: int | None) -> None:
     """Use ``threads`` intra-op threads (``None``: PyTorch's default)."""
     if threads:
         torch.set_num_threads(threads)
-
-
-import torchrl_esr.train.baselines  # noqa: E402,F401  (registers the baselines in AGENTS)

@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 import yaml
 
-from torchrl_esr.train.builders import ConfigError
+from torchrl_esr.errors import ConfigError
 
 # Settings that may differ between a run and its resumption.
 RESUMABLE_CHANGES = frozenset({"resume", "progress", "threads", "logger"})

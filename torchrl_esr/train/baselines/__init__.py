@@ -1,7 +1,8 @@
-"""The baselines of ESR_SPEC section 5 as agents of the recipe pipeline, registered in ``AGENTS``.
+"""The baselines of ESR_SPEC section 5 as agents of the recipe pipeline, listed in ``BUILDERS``
+(the recipe looks them up through :mod:`torchrl_esr.train.registry`).
 
 ``algo=iql|cql|td3bc|awac|calql|pex|proto|off2on|rlpd|sac`` (configs in
-``recipes/config/algo/``). Importing this package registers the builders.
+``recipes/config/algo/``).
 """
 
 from torchrl_esr.train.baselines.base import BaselineAgent
@@ -10,7 +11,6 @@ from torchrl_esr.train.baselines.off2on import BalancedReplay, Off2OnAgent, _off
 from torchrl_esr.train.baselines.offline import CQLAgent, TD3BCAgent, _awac_agent, _cql_agent, _iql_agent, _td3bc_agent
 from torchrl_esr.train.baselines.online import FromScratchAgent, _rlpd_agent, _sac_agent
 from torchrl_esr.train.baselines.switching import PEXAgent, PROTOAgent, _pex_agent, _proto_agent
-from torchrl_esr.train.builders import AGENTS
 
 BUILDERS = {
     "iql": _iql_agent,
@@ -24,7 +24,6 @@ BUILDERS = {
     "rlpd": _rlpd_agent,
     "sac": _sac_agent,
 }
-AGENTS.update(BUILDERS)
 
 __all__ = [
     "BUILDERS",

@@ -1,0 +1,29 @@
+"""The table of learners: which builder makes each ``algo.agent`` name.
+
+A builder is ``(algo, network, obs_dim, action_dim, *, compile) -> Agent``. The table is
+written out here, not filled by import side effects, so nothing imports back into the
+modules that define the learners.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from torchrl_esr.errors import ConfigError
+from torchrl_esr.train.agent import Agent, build_esr_agent
+from torchrl_esr.train.baselines import BUILDERS
+
+AgentBuilder = Callable[..., Agent]
+
+AGENTS: dict[str, AgentBuilder] = {"esr": build_esr_agent, **BUILDERS}
+
+
+def agent_builder(name: str) -> AgentBuilder:
+    """The builder registered as ``name``; an unknown name is a :class:`ConfigError` listing the known ones."""
+    builder = AGENTS.get(name)
+    if builder is None:
+        raise ConfigError(f"Unknown algorithm {name!r}; available: {sorted(AGENTS)}. Fix: algo=<one of those>.")
+    return builder
+
+
+__all__ = ["AGENTS", "AgentBuilder", "agent_builder"]

@@ -2,38 +2,40 @@
 
 DMC pairs train TD3 on the offline task and write the four UTDS levels; Meta-World pairs
 roll out the scripted policy. Levels that already exist are kept (``overwrite=true``
-replaces them). Config: ``recipes/config/collect/collect.yaml`` (its own folder: the ``env`` group of
+replaces them). The check and the collection hold the same per-task file lock as a grid
+job with ``dataset.collect_if_missing=true`` (:func:`torchrl_esr.data.project.ensure_levels`),
+so this can run as a stage before a grid, or beside it: whoever comes second waits, then
+reads. ``seed`` is the collection seed, the grid's ``dataset.collect_seed``.
+
+Config: ``recipes/config/collect/collect.yaml`` (its own folder: the ``env`` group of
 ``recipes/config/`` would otherwise capture ``env=<pair>``).
 """
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_esr.data.collect import LEVELS, SCRIPTED_LEVEL, TD3Settings, collect_levels, dataset_id
-from torchrl_esr.data.minari_io import minari_dataset_dir
+from torchrl_esr.data.collect import LEVELS, SCRIPTED_LEVEL, TD3Settings
+from torchrl_esr.data.project import ensure_levels
 from torchrl_esr.envs import get_task_pair
+from torchrl_esr.third_party import quiet_console
 
 
 @hydra.main(config_path="config/collect", config_name="collect", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    quiet_console()
     pair = get_task_pair(cfg.env)
     family, task = pair.family, pair.offline_task
     levels = (SCRIPTED_LEVEL,) if family == "metaworld" else LEVELS
     wanted = levels if cfg.level == "all" else (cfg.level,)
     if not set(wanted) <= set(levels):
         raise ValueError(f"level {cfg.level!r} does not exist for {family}; choose from {levels} or 'all'.")
-    ids = {level: dataset_id(family, task, level, cfg.version, cfg.namespace) for level in wanted}
-    existing = {level: minari_dataset_dir(i, cfg.root) for level, i in ids.items()}
-    if not cfg.overwrite and all(p.exists() for p in existing.values()):
-        for level, path in existing.items():
-            print(f"{ids[level]} exists at {path} (pass overwrite=true to collect it again)")
-        return
     kwargs = OmegaConf.to_container(cfg.metaworld if family == "metaworld" else cfg.dmc)
     if family != "metaworld":
         kwargs["settings"] = TD3Settings(**kwargs.pop("td3"))
-    paths = collect_levels(
+    paths = ensure_levels(
         family,
         task,
+        wanted,
         cfg.frames,
         cfg.seed,
         cfg.root,

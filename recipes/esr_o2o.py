@@ -5,9 +5,10 @@
     python recipes/esr_o2o.py env=walker_run_jump algo=esr_n4 finetune.data=relabeled
     python recipes/esr_o2o.py run_dir=runs/x resume=true        # continue a killed run
     python recipes/esr_o2o.py pretrained=runs/x/pretrained.pt   # fine-tune only
+    python recipes/esr_o2o.py -m experiment=reward_gap hydra/launcher=local   # a grid, one folder per point
 
-Writes to ``run_dir``: config.yaml, logs/ (CSV metrics), checkpoints/, pretrained.pt,
-learning_curve.png and summary.json.
+Writes to the run folder: config.yaml, overrides.yaml, logs/ (CSV metrics), checkpoints/,
+pretrained.pt, learning_curve.png and summary.json.
 """
 
 import time
@@ -15,147 +16,69 @@ import time
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_esr.data import make_finetune_buffer, make_offline_buffer, make_online_buffer
 from torchrl_esr.report import plot_learning_curve
+from torchrl_esr.third_party import quiet_console
+from torchrl_esr.train import GracefulStop, OfflineToOnline, Schedule, open_run, pretrained_io, run_dataset
 from torchrl_esr.train.builders import (
-    check_config,
-    env_factory,
-    evaluator,
     make_agent,
+    make_buffers,
     make_logger,
+    make_task_envs,
     normalized,
     offline_dataset,
-    resolve_finetune_data,
-    seed_everything,
-    set_threads,
 )
-from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
-from torchrl_esr.train.loop import Progress, finetune, pretrain
-from torchrl_esr.train.run_dir import RunDirectory, load_pretrained, save_pretrained
+from torchrl_esr.train.config import check_budget, check_config
+from torchrl_esr.train.seeding import seed_everything, set_threads
 from torchrl_esr.train.summary import run_summary
 
 
 @hydra.main(config_path="config", config_name="esr_o2o", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    started = time.perf_counter()
+    quiet_console()
     config = OmegaConf.to_container(cfg, resolve=True)
     pair = check_config(config)
-    run = RunDirectory(cfg.run_dir, config, resume=cfg.resume)
-    set_threads(cfg.threads)
-    seed_everything(cfg.seed)
-    started = time.perf_counter()
+    with open_run(config) as run, GracefulStop() as stop:
+        if run.finished:
+            return print(f"already finished: {run.summary_file}")
+        set_threads(run.threads)
+        seed_everything(cfg.seed)
 
-    # Data of M_i, normalised by its own statistics; envs see the same normalisation.
-    dataset = offline_dataset(config["dataset"], pair, cfg.seed)
-    train_data = normalized(dataset, cfg.env.reward_shift)
-    offline_env = env_factory(pair, pair.offline_task, dataset, device=cfg.device)
-    online_env = env_factory(pair, pair.online_task, dataset, device=cfg.device)
-    online_train_env = env_factory(
-        pair, pair.online_task, dataset, reward_shift=cfg.env.reward_shift, device=cfg.device
-    )
-    evaluate_offline = evaluator(
-        offline_env, episodes=cfg.eval.episodes, max_steps=pair.episode_length, seed=cfg.seed + 10_000
-    )
-    evaluate_online = evaluator(
-        online_env, episodes=cfg.eval.episodes, max_steps=pair.episode_length, seed=cfg.seed + 20_000
-    )
+        # Create the offline dataset of M_i, normalised by its own statistics (or a pre-training's)
+        dataset = run_dataset(offline_dataset(config["dataset"], pair), config)
+        train_data = normalized(dataset, cfg.env.reward_shift)
 
-    # Learner and buffers.
-    agent = make_agent(config["algo"], config["network"], pair, compile=cfg.compile)
-    offline_buffer = make_offline_buffer(train_data, cfg.pretrain.batch_size, device=cfg.device)
-    online_buffer = make_online_buffer(cfg.finetune.buffer_size, cfg.finetune.batch_size, device=cfg.device)
-    data_mode = resolve_finetune_data(cfg.finetune.data, pair, cfg.algo.get("finetune_data"))
-    finetune_buffer = make_finetune_buffer(
-        data_mode,
-        online_buffer,
-        train_data,
-        batch_size=cfg.finetune.batch_size,
-        relabel=(pair.family, pair.online_task) if data_mode == "relabeled" else None,
-    )
-    offline_buffer, finetune_buffer = agent.prepare_buffers(train_data, offline_buffer, finetune_buffer)
-    logger = make_logger(config["logger"], run.path)
-    identity = {
-        "env": pair.name,
-        "algo": {k: v for k, v in config["algo"].items() if k not in ("lr",)},
-        "network": config["network"],
-    }
-
-    progress = Progress()
-
-    def checkpoint() -> None:
-        save_checkpoint(run.path, {**resumable(), "progress": progress.as_dict()})
-
-    def resumable() -> dict:
-        return {
-            "modules": agent.state_modules(),
-            "optimizers": agent.state_optimizers(),
-            "buffers": {"online": online_buffer},
-        }
-
-    last = latest_checkpoint(run.path) if cfg.resume else None
-    if last is not None:
-        if Progress(**read_progress(last)).online_frames > 0:
-            agent.start_finetuning()  # the checkpoint holds the fine-tuning optimiser
-        progress = Progress(**load_checkpoint(last, resumable()))
-    elif cfg.pretrained:
-        load_pretrained(cfg.pretrained, agent.state_modules(), identity=identity)
-        progress.phase = "online"
-
-    if progress.phase == "offline" and not agent.pretrains:
-        progress.phase = "online"  # e.g. SAC from scratch: online on M_j only
-    if progress.phase == "offline":
-        pretrain(
-            agent,
-            offline_buffer.sample,
-            progress,
-            steps=cfg.pretrain.steps,
-            evaluate=evaluate_offline,
-            eval_every=cfg.pretrain.eval_every,
-            log_every=cfg.pretrain.log_every,
-            checkpoint=checkpoint,
-            checkpoint_every=cfg.pretrain.checkpoint_every,
-            logger=logger,
-            show_progress=cfg.progress,
-        )
-    if agent.pretrains and not cfg.pretrained and progress.online_frames == 0 and not run.pretrained_file.exists():
-        save_pretrained(
-            run.pretrained_file,
-            agent.state_modules(),
-            identity=identity,
-            obs_mean=dataset.obs_mean,
-            obs_std=dataset.obs_std,
+        # Create the environments of M_i and M_j (normalised like the data) and their evaluators
+        envs = make_task_envs(
+            pair, dataset, episodes=cfg.eval.episodes, seed=cfg.seed, reward_shift=cfg.env.reward_shift
         )
 
-    if progress.phase == "online":
-        if progress.online_frames == 0:
-            agent.start_finetuning()
-            seed_everything(cfg.seed + 1)  # fine-tuning from pretrained.pt repeats this run's exactly
-        finetune(
-            agent,
-            online_train_env,
-            finetune_buffer,
-            progress,
-            frames=cfg.finetune.frames,
-            segment_frames=cfg.finetune.segment_episodes * pair.episode_length,
-            frames_per_batch=cfg.finetune.frames_per_batch,
-            updates_per_frame=cfg.finetune.updates_per_frame,
-            random_frames=cfg.algo.get("random_frames") or cfg.finetune.random_frames,
-            batch_size=cfg.finetune.batch_size,
-            evaluate=evaluate_online,
-            eval_every=cfg.finetune.eval_every,
-            checkpoint=checkpoint,
-            logger=logger,
-            show_progress=cfg.progress,
-        )
+        # Create the agent (loss, optimiser, target updates) and its replay buffers
+        agent = make_agent(config["algo"], config["network"], pair, compile=cfg.compile)
+        check_budget(config, pretrains=agent.pretrains)
+        buffers = make_buffers(agent, train_data, pair, config)
 
-    run.write_summary(run_summary(config, pair, dataset, progress, time.perf_counter() - started))
-    plot_learning_curve(
-        run.log_dir,
-        run.plot_file,
-        title=f"{cfg.algo.name} on {pair.name} (seed {cfg.seed})",
-        offline_task=f"{pair.offline_task} (M_i)",
-        online_task=f"{pair.online_task} (M_j)",
-    )
-    print(f"done: {run.summary_file}, {run.plot_file}")
+        # Create the logger and record the run
+        logger = make_logger(config["logger"], run.path, config=config)
+        run.begin()
+
+        # Pre-train on M_i, switch, fine-tune on M_j (evaluating, checkpointing, resumable)
+        save_pretrained, load_pretrained = pretrained_io(agent, dataset, config)
+        trainer = OfflineToOnline(
+            agent, buffers, envs.make_online_env, envs.evaluate_offline, envs.evaluate_online,
+            Schedule.from_config(config, pair), run.path, cfg.seed, save_pretrained, load_pretrained,
+            logger=logger, show_progress=cfg.progress,
+        )  # fmt: skip
+        progress = trainer.run(resume=run.resuming, pretrained=cfg.pretrained, stop=stop)
+
+        # Report: summary.json and the learning curve
+        run.write_summary(run_summary(config, pair, dataset, progress, time.perf_counter() - started))
+        title = f"{cfg.algo.name} on {pair.name} (seed {cfg.seed})"
+        plot_learning_curve(
+            run.log_dir, run.plot_file, title=title, offline_task=f"{pair.offline_task} (M_i)",
+            online_task=f"{pair.online_task} (M_j)",
+        )  # fmt: skip
+        print(f"done: {run.summary_file}, {run.plot_file}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
 # python recipes/esr_o2o.py [env=<pair>] [algo=<method>] [scale=demo|small|paper] [dataset=<source>] [key=value ...]
+# python recipes/esr_o2o.py -m experiment=<grid> [hydra/launcher=local|slurm]
 # Offline pre-training on M_i's dataset, then online fine-tuning on M_j.
 defaults:
   - env: reacher
@@ -6,22 +7,36 @@ defaults:
   - dataset: project
   - scale: demo
   - _self_
+  - optional experiment: null   # a grid (recipes/config/experiment/); run it with -m
+  - override hydra/job_logging: stdout
 
 seed: 0
 device: cpu
-threads: null          # intra-op threads; null = PyTorch's default
+threads: null          # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 compile: false         # torch.compile the gradient step
 progress: true         # tqdm bars
-run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}
-resume: false          # continue the run in run_dir from its last checkpoint
+run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}   # single runs; grids use the sweep folder
+resume: null           # false | true | auto (continue a run with the same config, else start one); null = auto in grids, false otherwise
 pretrained: null       # path to a pretrained.pt: skip offline pre-training
+pretrained_normalization: dataset  # dataset: the pre-training must come from this dataset | saved: use its saved statistics
+experiment_name: adhoc # a grid's folder under multirun/ (each experiment config names its own)
 logger:                # CSV metrics are always written under run_dir/logs
-  extra: null          # also log to: tensorboard | wandb
-  kwargs: {}           # passed to that logger (e.g. wandb_kwargs)
+  extra: null          # also log to: tensorboard | wandb (runs are named env-algo-level-seedN)
+  project: torchrl_esr # W&B project
+  group: null          # W&B group; null = the env pair
+  kwargs: {}           # passed to that logger (e.g. wandb settings)
 
 hydra:
   run:
     dir: ${run_dir}
+  sweep:
+    dir: multirun/${experiment_name}   # no timestamp: a requeued or repeated grid finds its folders again
+    subdir: ${hydra.job.override_dirname}
   job:
     chdir: false
-  output_subdir: .hydra
+    config:
+      override_dirname:
+        kv_sep: "="
+        item_sep: ","
+        exclude_keys: [resume, progress, threads, experiment, experiment_name, logger.extra, logger.kwargs]
+  output_subdir: null  # the run writes its own config.yaml and overrides.yaml, never over another run's

@@ -1,5 +1,7 @@
 """Small datasets written in the real formats, for the data tests."""
 
+import json
+
 import h5py
 import numpy as np
 
@@ -73,3 +75,11 @@ def write_d4rl(path, *, n=10, timeouts_at=(4,), terminals_at=(2,), obs_dim=3, ac
         for key, value in arrays.items():
             file.create_dataset(key, data=value)
     return arrays
+
+
+def drop_checksums(dataset_dir):
+    """Remove the checksums this project records, making the dataset look like another writer's."""
+    meta_file = dataset_dir / "data" / "metadata.json"
+    meta = json.loads(meta_file.read_text())
+    del meta["esr"]["checksums"]
+    meta_file.write_text(json.dumps(meta))

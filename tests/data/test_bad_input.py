@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch
-from data_fakes import write_d4rl, write_utds_episode
+from data_fakes import drop_checksums, write_d4rl, write_utds_episode
 
 from torchrl_esr.data import DatasetError, load_dataset, write_dataset
 
@@ -109,6 +109,9 @@ def test_truncated_minari_episode(episodes, minari_root):
     with h5py.File(path / "data" / "main_data.hdf5", "a") as f:
         del f["episode_1/rewards"]
         f["episode_1/rewards"] = np.zeros(2, np.float32)
+    with pytest.raises(DatasetError, match="main_data.hdf5 does not match the SHA-256"):
+        load_dataset("esr/x/y-v0")
+    drop_checksums(path)  # as another writer's dataset: the episode lengths still give it away
     with pytest.raises(DatasetError, match="episode episode_1 is truncated"):
         load_dataset("esr/x/y-v0")
 

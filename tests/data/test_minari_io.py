@@ -49,7 +49,7 @@ def test_loaded_dataset_carries_normalisation_stats(episodes, minari_root):
 def test_existing_dataset_is_not_overwritten_unless_asked(episodes, minari_root):
     write_dataset(DATASET_ID, episodes)
     other = make_episodes(lengths=(2,), terminal_last=(False,), seed=1)
-    with pytest.raises(DatasetError, match="already exists.*overwrite=True"):
+    with pytest.raises(DatasetError, match="already exist.*overwrite=True"):
         write_dataset(DATASET_ID, other)
     assert_same(read_minari(minari_root / DATASET_ID)[0], episodes)
     write_dataset(DATASET_ID, other, overwrite=True)

@@ -93,7 +93,7 @@ def _quadruped_at(physics, quaternion, velocity=(0.0, 0.0, 0.0), height=2.0):
         physics.named.data.qvel["root"] = (*velocity, 0, 0, 0)
 
 
-@pytest.mark.parametrize("task", ["walk", "roll", "roll_fast", "jump"])
+@pytest.mark.parametrize("task", ["walk", "run", "roll", "roll_fast", "jump"])
 def test_quadruped_upside_down_gets_zero(task):
     physics, quadruped_task = _physics_and_task("quadruped", task)
     _quadruped_at(physics, (0, 1, 0, 0), velocity=(6, 0, 0))  # rotated by pi about x
@@ -111,6 +111,30 @@ def test_quadruped_roll_reward_on_speed_in_any_direction(task, speed, expected):
     _quadruped_at(physics, (1, 0, 0, 0), velocity=velocity)
     assert np.linalg.norm(physics.torso_velocity()) == pytest.approx(speed)
     assert quadruped_task.get_reward(physics) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize(
+    "velocity, expected",
+    [((5.0, 0, 0), 1.0), ((2.5, 0, 0), 0.75), ((0, 5.0, 0), 0.5), ((-5.0, 0, 0), 0.0)],
+)
+def test_quadruped_run_reward_is_forward_speed_at_5(velocity, expected):
+    physics, task = _physics_and_task("quadruped", "run")
+    _quadruped_at(physics, (1, 0, 0, 0), velocity=velocity)
+    assert task.get_reward(physics) == pytest.approx(expected)
+
+
+def test_quadruped_run_reward_equals_the_stock_run_on_the_same_state():
+    from dm_control import suite
+
+    env = make_env("quadruped", "run", seed=3, with_physics=True)
+    rollout = env.rollout(20)  # random actions
+    stock = suite.load("quadruped", "run")
+    for state in rollout["next", "physics"].numpy():
+        stock.physics.set_state(state)
+        stock.physics.forward()
+        env.base_env._env.physics.set_state(state)
+        env.base_env._env.physics.forward()
+        assert env.base_env._env.task.get_reward(env.base_env._env.physics) == stock.task.get_reward(stock.physics)
 
 
 def test_quadruped_jump_reward_on_com_height():

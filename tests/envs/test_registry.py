@@ -7,6 +7,8 @@ from torchrl_esr.envs import FAMILIES, TASK_PAIRS, env_dims, episode_length, get
 EXPECTED_PAIRS = {
     # name: (family, offline, online, episode length, gap)
     "quadruped": ("quadruped", "walk", "roll", 1000, "small"),
+    "quadruped_roll_walk": ("quadruped", "roll", "walk", 1000, "small"),
+    "quadruped_roll_fast_run": ("quadruped", "roll_fast", "run", 1000, "small"),
     "walker_run_jump": ("walker", "run", "jump", 1000, "small"),
     "walker_walk_flip": ("walker", "walk", "flip", 1000, "small"),
     "jaco_tl_bl": ("jaco", "reach_top_left", "reach_bottom_left", 250, "big"),
@@ -42,7 +44,7 @@ def test_task_pair_is_frozen():
 
 def test_families_and_tasks():
     assert FAMILIES["walker"] == ("walk", "run", "flip", "jump")
-    assert FAMILIES["quadruped"] == ("walk", "roll", "roll_fast", "jump")
+    assert FAMILIES["quadruped"] == ("walk", "run", "roll", "roll_fast", "jump")
     assert FAMILIES["reacher"] == ("top_left", "top_right", "bottom_left", "bottom_right")
     assert FAMILIES["jaco"] == tuple(f"reach_{c}" for c in FAMILIES["reacher"])
     assert env_dims("reacher") == (6, 2)

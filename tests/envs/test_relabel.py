@@ -7,7 +7,15 @@ import torch
 from torchrl_esr.envs import get_task_pair, make_env, relabel_rewards
 
 STEPS = 40
-PAIRS = ["walker_run_jump", "walker_walk_flip", "quadruped", "jaco_tl_bl", "reacher"]
+PAIRS = [
+    "walker_run_jump",
+    "walker_walk_flip",
+    "quadruped",
+    "quadruped_roll_walk",
+    "quadruped_roll_fast_run",
+    "jaco_tl_bl",
+    "reacher",
+]
 
 
 def _replay(family, task, actions, seed=0):

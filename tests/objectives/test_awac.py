@@ -61,6 +61,7 @@ def test_reduction_none_is_per_sample(make_actor, make_qvalue, make_batch):
     loss = AWACLoss(make_actor(), make_qvalue(), reduction="none")
     out = loss(make_batch(5))
     assert out["loss_actor"].shape == (5,) and out["loss_qvalue"].shape == (5,)
+    assert out.batch_size == (5,) and set(out.keys()) == set(loss.out_keys)  # SACLoss's convention
 
 
 def test_hand_computed_weights_and_target(make_batch):
@@ -75,7 +76,7 @@ def test_hand_computed_weights_and_target(make_batch):
     weight = torch.tensor([1.0, 100.0, math.exp(-3.0)])  # 0.85 / 0.1 = 8.5 > log(100): clamped
     log_prob = actor.get_dist(batch).log_prob(batch["action"])
     torch.testing.assert_close(out["loss_actor"], -weight * log_prob, rtol=1e-4, atol=1e-4)
-    torch.testing.assert_close(out["advantage"], advantage.mean(), rtol=0, atol=1e-5)
+    torch.testing.assert_close(out["advantage"], advantage, rtol=0, atol=1e-5)  # per sample with reduction="none"
 
     q = batch["action"] @ torch.tensor([1.0, -0.5])  # Q_k(s, a), both critics equal
     not_terminal = (~batch["next", "terminated"]).float().squeeze(-1)

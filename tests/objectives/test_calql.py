@@ -90,7 +90,7 @@ def test_calibrated_bound_by_hand(make_actor, make_batch):
     loss._get_policy_actions = fixed_log_prob
     data = make_batch(3)
     data["observation"][:, 0] = torch.tensor([0.5, -1.0, 0.2])
-    v_mu = torch.tensor([-math.inf, 0.0, 3.0])  # online with the bound off, online per ESR_SPEC, offline
+    v_mu = torch.tensor([-math.inf, 0.0, 3.0])  # online with the bound off, online per docs/method.md, offline
     data["mc_return"] = v_mu.unsqueeze(-1)
     out = loss(data)
 

@@ -13,9 +13,11 @@ from torchrl_esr.objectives import ESRLoss
 OBS, ACT = 3, 2
 
 
-def make_loss(n=4, ensemble="full", head="mlp", feature="observation", **kwargs):
+def make_loss(n=4, ensemble="full", head="mlp", feature="observation", observation_key="observation", **kwargs):
+    observation_spec, action_spec = specs_from_dims(OBS, ACT)
     nets = make_esr_networks(
-        *specs_from_dims(OBS, ACT),
+        observation_spec["observation"],
+        action_spec,
         num_members=n,
         ensemble=ensemble,
         head=head,
@@ -23,10 +25,15 @@ def make_loss(n=4, ensemble="full", head="mlp", feature="observation", **kwargs)
         sf_cells=(16,),
         head_cells=(16,),
         actor_cells=(16,),
+        observation_key=observation_key,
     )
     if ensemble == "vanilla":
         kwargs.setdefault("target", "min")
-    return ESRLoss(nets.actor, nets.successor_features, nets.qvalue, feature=nets.feature, **kwargs)
+    if kwargs.get("reduction") == "none":
+        kwargs.setdefault("scalar_output_mode", "exclude")
+    return ESRLoss(
+        nets.actor, nets.successor_features, nets.qvalue, feature=nets.feature, head_inputs=nets.head_inputs, **kwargs
+    )
 
 
 def make_batch(batch=8, obs=OBS, act=ACT, terminated=None, observation_key="observation"):
@@ -81,6 +88,7 @@ def test_reduction_none_gives_per_sample_losses_and_priorities():
     loss = make_loss(reduction="none")
     batch = make_batch(batch=5)
     out = loss(batch)
+    assert out.batch_size == (5,) and set(out.keys()) == set(loss.out_keys)
     for key in ("loss_sr", "loss_qvalue", "loss_actor", "loss_alpha"):
         assert out[key].shape == (5,)
     assert batch["td_error"].shape == (5,)
@@ -112,8 +120,9 @@ def test_mismatched_ensemble_sizes_are_rejected():
         ESRLoss(nets.actor, nets.successor_features, other.qvalue)
 
 
-def test_target_entropy_defaults_to_minus_half_the_action_dim():
-    assert make_loss().target_entropy == -ACT / 2
+def test_target_entropy_auto_is_torchrls_minus_action_dim_and_the_scale_gives_rlpds_half():
+    assert make_loss().target_entropy == -ACT  # SACLoss's "auto"
+    assert make_loss(target_entropy_scale=0.5).target_entropy == -ACT / 2  # the paper's (RLPD's) choice
     assert make_loss(target_entropy=-3.0).target_entropy == -3.0
 
 
@@ -150,7 +159,8 @@ def test_fine_tuning_mode_freezes_psi_completely():
     loss = make_loss()
     loss.freeze_successor_features()
     out = loss(make_batch())
-    assert "loss_sr" not in out.keys()
+    assert set(out.keys()) == set(loss.out_keys)  # one output set, frozen or not
+    assert out["loss_sr"] == 0 and not out["loss_sr"].requires_grad
     sum(v for k, v in out.items() if k.startswith("loss_")).backward()
     assert all(g is None for g in grads_of(loss.sf_network_params).values())
     assert has_grad(loss.qvalue_network_params) and has_grad(loss.actor_network_params)
@@ -242,7 +252,7 @@ def test_td_targets_match_hand_computation(target):
 
 
 def test_entropy_backup_actor_and_alpha_losses_match_hand_computation():
-    loss = make_loss(n=2, head="linear", backup_entropy=True, alpha_init=0.5)
+    loss = make_loss(n=2, head="linear", backup_entropy=True, alpha_init=0.5, target_entropy_scale=0.5)
     loss.make_value_estimator(gamma=0.9)
     constant_networks(
         loss,
@@ -282,16 +292,18 @@ def test_termination_stops_bootstrapping_but_truncation_does_not():
     batch["next", "reward"] = torch.zeros(6, 1)
     batch["next", "done"] = torch.ones(6, 1, dtype=torch.bool)  # every step ends an episode...
     batch["next", "terminated"] = torch.tensor([[True], [False]] * 3)  # ...but only half terminate
+    loss.make_value_estimator(gamma=0.9)
     with torch.no_grad():
-        sampled, log_prob = loss._sample_actions(torch.cat([batch["observation"], batch["next", "observation"]]))
-        _, next_psi = loss._successor_features(
-            batch["observation"], batch["action"], batch["next", "observation"], sampled[6:]
-        )
-        target_psi, target_q = loss._targets(batch, batch["observation"], next_psi, log_prob[6:])
+        next_action, next_log_prob = loss._sample_actions(batch["next"].select("observation"))
+        _, next_psi, next_psi_bar = loss._successor_features(batch, next_action)
+        target_q = loss._q_target(batch, next_psi, next_log_prob)  # [n, B]
+        # psi's target: the error of a psi equal to phi is gamma (1 - terminated) psi_bar alone
+        _, sr_error = loss._sr_terms(batch, batch["observation"].expand(2, -1, -1), next_psi_bar)
     terminated = batch["next", "terminated"].squeeze(-1)
     assert (target_q[:, terminated] == 0).all()
     assert (target_q[:, ~terminated] != 0).all()
-    torch.testing.assert_close(target_psi[:, terminated], batch["observation"][terminated].expand(2, -1, -1))
+    expected = (0.9 * next_psi_bar[:, ~terminated]).pow(2).sum() / (2 * 6 * OBS)
+    torch.testing.assert_close(sr_error, expected)
 
 
 # ------------------------------------------------------------------ TorchRL contract
@@ -308,7 +320,7 @@ def test_vectorized_and_loop_paths_give_the_same_numbers():
 
 
 def test_set_keys_remaps_every_input():
-    loss = make_loss()
+    loss = make_loss(observation_key="obs")  # the networks read their own in_keys
     loss.set_keys(observation="obs", reward="r", terminated="term", done="finished", priority="prio")
     batch = make_batch(observation_key="obs")
     batch.rename_key_(("next", "reward"), ("next", "r"))

@@ -56,6 +56,8 @@ def test_each_critic_pair_bootstraps_from_its_own_min(make_actor, make_batch):
     )
     data = make_batch(4)
     out = loss(data.clone())
+    assert out.batch_size == (4,) and set(out.keys()) == set(loss.out_keys)  # SACLoss's convention
+    assert out["loss_alpha"].shape == (4,)
     reward = data["next", "reward"].squeeze(-1)
     not_terminal = (~data["next", "terminated"]).float().squeeze(-1)
     expected = sum(

@@ -12,14 +12,16 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-import torch
 from hydra import compose, initialize_config_dir
 
 from torchrl_esr.data import DatasetError, write_dataset
 from torchrl_esr.data.collect import TD3Settings, random_transitions
+from torchrl_esr.errors import ConfigError
 from torchrl_esr.report import read_scalars
-from torchrl_esr.train.builders import ConfigError, check_config, offline_dataset
+from torchrl_esr.train.builders import offline_dataset
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.train.config import check_config
+from torchrl_esr.train.pretrained import read_pretrained
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = str(REPO / "recipes" / "config")
@@ -89,13 +91,12 @@ def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_p
     np.testing.assert_array_equal(scalars["offline/eval_return"][:, 0], [20, 40])
     np.testing.assert_array_equal(scalars["online/eval_return"][:, 0], [1000, 2000])
     assert {"offline/loss_sr", "offline/loss_qvalue", "online/loss_qvalue"} <= set(scalars)
-    assert "online/loss_sr" not in scalars  # psi is frozen online
+    assert (scalars["online/loss_sr"][:, 1] == 0).all()  # psi is frozen online: ESRLoss reports a zero
     np.testing.assert_allclose(scalars["online/eval_return"][-1, 1], summary["online"]["score"]["return"], rtol=1e-6)
 
     progress = read_progress(latest_checkpoint(run_dir))
     assert progress["phase"] == "done" and progress["online_frames"] == 2000
-    pretrained = torch.load(run_dir / "pretrained.pt", weights_only=False)
-    assert pretrained["identity"]["env"] == "reacher"
+    assert read_pretrained(run_dir / "pretrained.pt").identity["env"] == "reacher"
     assert (run_dir / "learning_curve.png").stat().st_size > 10_000
     assert (run_dir / "config.yaml").exists()
 
@@ -273,7 +274,7 @@ def test_relabeling_needs_physics():
 def test_missing_dataset_names_the_command_that_makes_it(tmp_path):
     config = composed(f"dataset.root={tmp_path}", "dataset.collect_if_missing=false")
     with pytest.raises(DatasetError, match="python recipes/collect_dataset.py env=reacher"):
-        offline_dataset(config["dataset"], check_config(config), seed=0)
+        offline_dataset(config["dataset"], check_config(config))
     assert not any(tmp_path.iterdir())  # nothing was written
 
 
@@ -282,7 +283,7 @@ def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
     write_dataset("esr/other/data-v0", random_transitions("metaworld", "drawer-close", 1), root=tmp_path)
     config = composed(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
     with pytest.raises(DatasetError, match="39.*6|6.*39"):
-        offline_dataset(config["dataset"], check_config(config), seed=0)
+        offline_dataset(config["dataset"], check_config(config))
 
 
 def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
@@ -290,6 +291,7 @@ def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
     collect = config["dataset"]
     metadata = {
         "algorithm": "td3",
+        "seed": 0,
         "frames": collect["collect_frames"],
         "td3": asdict(TD3Settings(**collect["collect"]["td3"])),
     }
@@ -299,16 +301,16 @@ def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
         root=tmp_path,
         metadata=metadata,
     )
-    assert offline_dataset(config["dataset"], check_config(config), seed=0).data.shape[0] == 1000
+    assert offline_dataset(config["dataset"], check_config(config)).data.shape[0] == 1000
 
     more_frames = composed(f"dataset.root={tmp_path}", f"dataset.collect_frames={collect['collect_frames'] + 1000}")
     with pytest.raises(
         DatasetError, match=r"frames: dataset 6000, config 7000.*set dataset.collect_frames.*dataset.namespace="
     ):
-        offline_dataset(more_frames["dataset"], check_config(more_frames), seed=0)
+        offline_dataset(more_frames["dataset"], check_config(more_frames))
     wider = composed(f"dataset.root={tmp_path}", "dataset.collect.td3.hidden=512")
     with pytest.raises(DatasetError, match=r"td3.hidden: dataset 128, config 512"):
-        offline_dataset(wider["dataset"], check_config(wider), seed=0)
+        offline_dataset(wider["dataset"], check_config(wider))
 
 
 def test_a_new_run_never_overwrites_an_old_one(minari_root, tmp_path):
@@ -343,4 +345,6 @@ def test_every_algo_config_builds_its_agent(algo):
         assert agent.loss.qvalue_network.num_members == heads
         expected_psi = 1 if algo in ("esr_vanilla", "esr_shared_sr") else heads
         assert agent.loss.sf_network.num_members == expected_psi
-        assert agent.loss.target == ("min" if algo == "esr_vanilla" else "independent")
+        assert agent.loss.target == ("min" if algo in ("esr_vanilla", "esr_author") else "independent")
+        assert agent.loss.head_inputs == ("all" if algo == "esr_author" else "own")
+        assert agent.sequential_updates == (algo == "esr_author")

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from torchrl_esr.report import aggregate, format_score_table, score_summary, score_table
+from torchrl_esr.report import aggregate, format_score_table, metric_tables, score_summary, score_table, summary_results
 
 REPS = 200
 RESULTS = {
@@ -88,3 +88,57 @@ def test_unequal_seeds_across_envs_give_no_overall_score_and_say_why():
 def test_bad_results_are_rejected(results, match):
     with pytest.raises(ValueError, match=match):
         score_summary(results, reps=REPS)
+
+
+def _run(algo, env, seed, *, offline, online):
+    """A ``summary.json`` as :func:`~torchrl_esr.train.summary.run_summary` writes it, from final evaluations."""
+    from types import SimpleNamespace
+
+    from torchrl_esr.envs import get_task_pair
+    from torchrl_esr.train.loop import Progress
+    from torchrl_esr.train.summary import run_summary
+
+    class Dataset(SimpleNamespace):
+        def __len__(self):
+            return 10
+
+    progress = Progress(offline_evals=[[100, offline]] if offline else [], online_evals=[[200, online]])
+    config = {"algo": {"name": algo}, "seed": seed, "finetune": {"data": "auto"}}
+    return run_summary(config, get_task_pair(env), Dataset(dataset_id="d", source="s"), progress, 1.0)
+
+
+def test_run_summary_reports_return_next_to_success():
+    meta = _run("esr", "metaworld_drawer", 0, offline=None, online={"return": 2278.0, "success": 1.0, "score": 100.0})
+    assert (meta["online"]["return"], meta["online"]["success"]) == (2278.0, 1.0)
+    assert meta["offline"]["return"] is None and meta["offline"]["success"] is None
+    dmc = _run("esr", "reacher", 0, offline={"return": 5.0}, online={"return": 7.0})
+    assert (dmc["offline"]["return"], dmc["online"]["return"], dmc["online"]["success"]) == (5.0, 7.0, None)
+
+
+def test_metric_tables_show_return_and_success_for_metaworld_and_return_only_for_dmc():
+    meta = [
+        _run(
+            "esr",
+            "metaworld_drawer",
+            s,
+            offline={"return": 3000.0 + s, "success": 1.0},
+            online={"return": 2000.0 + s, "success": 0.5},
+        )
+        for s in range(4)
+    ]
+    results = summary_results(meta, "return")
+    assert results["esr"]["metaworld_drawer"]["online"] == [2000.0, 2001.0, 2002.0, 2003.0]
+    assert results["esr"]["metaworld_drawer"]["offline"] == [3000.0, 3001.0, 3002.0, 3003.0]
+    text = metric_tables(meta, reps=REPS)
+    return_part, success_part = text.split("### Success rate")
+    assert "### Return" in return_part and "2001.5" in return_part  # IQM of the four returns
+    assert "→ online return" in return_part and "→ online success rate" in success_part
+    assert "1.0 [1.0, 1.0] → 0.5 [0.5, 0.5]" in success_part
+
+    dmc = [_run("sac", "reacher", s, offline=None, online={"return": 4.0}) for s in range(2)]
+    assert summary_results(dmc, "success") == {}
+    text = metric_tables(dmc, reps=REPS)
+    assert "### Return" in text and "Success" not in text
+    assert _lines(text)["reacher"][0].startswith("— → 4.0 [4.0, 4.0]")  # two seeds: footnoted
+    with pytest.raises(ValueError, match="metric must be one of"):
+        summary_results(dmc, "score")

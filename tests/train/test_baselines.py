@@ -1,5 +1,5 @@
 """Agent-level tests of the baselines: each builder trains the right parameters, and each
-method's switch to online does what ESR_SPEC section 5 says."""
+method's switch to online does what docs/method.md section 5 says."""
 
 from pathlib import Path
 
@@ -276,3 +276,63 @@ def test_off2on_updates_priorities_of_the_sampled_rows():
     untouched = torch.ones(20, dtype=torch.bool)
     untouched[drawn["replay_index"]] = False
     assert (priorities[untouched] == 1).all()
+
+
+def composed(*overrides) -> dict:
+    with initialize_config_dir(str(REPO / "recipes" / "config"), version_base="1.3"):
+        cfg = compose("esr_o2o", overrides=list(overrides))
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+@pytest.mark.parametrize(
+    "algo, key, locomotion, antmaze",
+    [
+        ("iql", "expectile", 0.7, 0.9),
+        ("iql", "temperature", 3.0, 10.0),
+        ("proto", "expectile", 0.7, 0.9),
+        ("pex", "expectile", 0.7, 0.9),
+        ("pex", "temperature", 10.0, 10.0),
+        ("awac", "awac_lambda", 0.3333, 0.1),
+    ],
+)
+def test_baseline_settings_follow_the_env_family(algo, key, locomotion, antmaze):
+    for env in ("reacher", "walker_run_jump", "metaworld_drawer"):
+        assert composed(f"algo={algo}", f"env={env}")["algo"][key] == locomotion
+    assert composed(f"algo={algo}", "env=antmaze_umaze")["algo"][key] == antmaze
+
+
+@pytest.mark.parametrize(
+    "algo, steps",
+    [("esr", 1_000_000), ("esr_n4", 1_000_000), ("iql", 1_000_000), ("cql", 1_000_000), ("td3bc", 1_000_000)]
+    + [(algo, 500_000) for algo in ("awac", "pex", "proto", "off2on")],
+)
+def test_paper_scale_pretrains_each_algorithm_for_its_source_budget(algo, steps):
+    config = composed(f"algo={algo}", "scale=paper")
+    assert config["pretrain"]["steps"] == steps
+    assert (config["pretrain"]["eval_every"], config["finetune"]["eval_every"]) == (50_000, 10_000)
+    assert (config["finetune"]["frames"], config["eval"]["episodes"]) == (250_000, 10)
+
+
+def test_paper_scale_gives_esr_author_the_authors_code_budget():
+    config = composed("algo=esr", "algo.name=esr_author", "scale=paper")
+    assert (config["pretrain"]["steps"], config["pretrain"]["eval_every"]) == (500_000, 5_000)
+    assert (config["finetune"]["eval_every"], config["eval"]["episodes"]) == (5_000, 10)
+
+
+@pytest.mark.parametrize("scale, steps, eval_every", [("demo", 3000, 1000), ("small", 4000, 2000)])
+@pytest.mark.parametrize("algo", ["esr", "pex", "awac"])
+def test_demo_and_small_budgets_do_not_depend_on_the_algorithm(scale, steps, eval_every, algo):
+    config = composed(f"algo={algo}", f"scale={scale}")
+    assert (config["pretrain"]["steps"], config["pretrain"]["eval_every"]) == (steps, eval_every)
+    assert "paper_budget" not in config
+
+
+def test_esr_behaviour_cloning_is_off_in_fine_tuning():
+    from torchrl_esr.envs import get_task_pair
+    from torchrl_esr.train.builders import make_agent as make_recipe_agent
+
+    config = composed("algo=esr", "env=antmaze_umaze")
+    agent = make_recipe_agent(config["algo"], NETWORK, get_task_pair("antmaze_umaze"))
+    assert agent.loss.bc_coef == 2.5  # the paper's AntMaze BC, pre-training
+    agent.start_finetuning()
+    assert agent.loss.bc_coef == 0.0

@@ -1,10 +1,13 @@
-"""Checkpoints: exact round trips, atomicity under crashes, clear errors, and resume equivalence."""
+"""Checkpoints: exact round trips, atomicity under crashes, damage detection, no unpickling, resume equivalence."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import pickle
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -15,7 +18,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torch import nn
+from torchrl.checkpoint import Checkpoint, DumpLoadCheckpointAdapter
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers import SamplerWithoutReplacement
 
 from torchrl_esr.train.checkpoint import (
     CHECKPOINT_DIR,
@@ -200,14 +205,14 @@ def test_crash_while_writing_the_buffer_keeps_the_previous_checkpoint(tmp_path, 
     state = _objects(0)
     _train(state, 2)
     first = save_checkpoint(tmp_path, {**state, "progress": {"step": 2}})
-    buffer = state["buffers"]["rb"]
-    dumps = buffer.dumps
+    save = torch.save
 
-    def dies_halfway(path):
-        dumps(path)
-        raise RuntimeError("killed mid-write")
+    def dies_after_the_buffer(obj, file, *args, **kwargs):
+        save(obj, file, *args, **kwargs)
+        if "buffer-rb" in str(file):
+            raise RuntimeError("killed mid-write")
 
-    monkeypatch.setattr(buffer, "dumps", dies_halfway)
+    monkeypatch.setattr(torch, "save", dies_after_the_buffer)
     with pytest.raises(Exception, match="killed mid-write"):
         save_checkpoint(tmp_path, {**state, "progress": {"step": 3}})
     assert _names(tmp_path) == [first.name]
@@ -240,8 +245,15 @@ save_checkpoint(run_dir, {**state, "progress": {"step": 2}})
 def die(*args, **kwargs):
     os.kill(os.getpid(), signal.SIGKILL)
 
-if kill_point == "mid-buffer-write":  # the storage is written, the writer is next
-    buffer.writer.dumps = die
+if kill_point == "mid-buffer-write":  # the buffer's file is written, the module's is next
+    save = torch.save
+
+    def save_then_die(obj, file, *args, **kwargs):
+        save(obj, file, *args, **kwargs)
+        if "buffer-rb" in str(file):
+            die()
+
+    torch.save = save_then_die
 elif kill_point == "flushing-before-seal":
     os.fsync = die
 elif kill_point == "pruning":  # the oldest checkpoint is renamed away, not yet deleted
@@ -289,20 +301,203 @@ def test_missing_object_in_checkpoint_is_named(tmp_path):
 
 
 def test_missing_or_corrupt_checkpoint_gives_a_clear_error(tmp_path):
-    with pytest.raises(CheckpointError, match="No readable checkpoint at .*resume=true"):
+    with pytest.raises(CheckpointError, match="No checkpoint at .*resume=true"):
         load_checkpoint(tmp_path / "nowhere", {})
 
     path = save_checkpoint(tmp_path, {"modules": {"m": nn.Linear(8, 8)}})
-    weights = sorted((path / "components").glob("*module-m/state/*.memmap"))
-    weights[0].write_bytes(b"\0" * 3)  # truncated tensor file
-    with pytest.raises(CheckpointError, match=f"{path} is damaged: .*module-m.* has 3 bytes, 256"):
+    (weights,) = (path / "components").glob("*module-m/state.pt")
+    size = weights.stat().st_size
+    weights.write_bytes(b"\0" * 3)  # truncated tensor file
+    with pytest.raises(CheckpointError, match=f"{path} is damaged: .*module-m.* has 3 bytes, {size} were saved"):
         load_checkpoint(path, {"modules": {"m": nn.Linear(8, 8)}})
 
     (path / "manifest.json").write_text("{ not json")
-    with pytest.raises(CheckpointError, match="No readable checkpoint"):
+    with pytest.raises(CheckpointError, match="is damaged: .*manifest.json is missing or unreadable"):
         load_checkpoint(path, {})
+    with pytest.raises(CheckpointError, match="No readable checkpoint"):
+        read_progress(path)
 
 
 def test_misspelt_state_entry_is_refused(tmp_path):
     with pytest.raises(ValueError, match="optimisers"):
         save_checkpoint(tmp_path, {"optimisers": {}})
+
+
+class _WritesMarker:
+    """Unpickling this object calls ``open(marker, "w")``, which creates the file ``marker``."""
+
+    def __init__(self, marker: Path):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _assert_unpickling_writes(marker: Path) -> None:
+    """The crafted payload is live: plain unpickling does create the marker."""
+    pickle.loads(pickle.dumps(_WritesMarker(marker))).close()
+    assert marker.exists()
+    marker.unlink()
+
+
+def _reseal(path: Path) -> None:
+    """Rewrite checksums.json for the files now in ``path``, as a crafted checkpoint would."""
+    checksums = {
+        file.relative_to(path).as_posix(): {
+            "bytes": file.stat().st_size,
+            "sha256": hashlib.sha256(file.read_bytes()).hexdigest(),
+        }
+        for file in sorted(path.rglob("*"))
+        if file.is_file() and file.name != "checksums.json"
+    }
+    (path / "checksums.json").write_text(json.dumps(checksums))
+
+
+def test_crafted_buffer_file_is_refused_without_running_it(tmp_path):
+    marker = tmp_path / "marker"
+    _assert_unpickling_writes(marker)
+    state = _objects(0)
+    _train(state, 2)
+    path = save_checkpoint(tmp_path / "run", state)
+    (crafted,) = (path / "components").glob("*buffer-rb/state.pt")
+    torch.save({"filled": _WritesMarker(marker)}, crafted)
+    _reseal(path)  # the checksums match: only refusing to unpickle protects the run
+
+    assert latest_checkpoint(tmp_path / "run") == path
+    with pytest.raises(CheckpointError, match=f"{re.escape(str(crafted))} holds objects other than tensors"):
+        load_checkpoint(path, _objects(1))
+    assert not marker.exists()
+
+
+def test_crafted_torchrl_buffer_dump_is_refused_without_running_it(tmp_path):
+    """A checkpoint whose buffer is a torchrl ``dumps`` folder with a crafted ``prefetch.pkl``."""
+    marker = tmp_path / "marker"
+    _assert_unpickling_writes(marker)
+    genuine = save_checkpoint(tmp_path / "genuine", {})
+    metadata = json.loads((genuine / "manifest.json").read_text())["metadata"]
+    buffer = _objects(0)["buffers"]["rb"]
+    buffer.extend(_rows(0, 4))
+    path = tmp_path / "crafted"
+    Checkpoint().register("buffer-rb", buffer, adapter=DumpLoadCheckpointAdapter()).save(path, metadata=metadata)
+    (prefetch,) = path.rglob("prefetch.pkl")
+    prefetch.write_bytes(pickle.dumps(_WritesMarker(marker)))
+    _reseal(path)
+
+    with pytest.raises(CheckpointError, match=f"{re.escape(str(path))}.*buffer-rb.*torchrl.dump_load"):
+        load_checkpoint(path, {"buffers": {"rb": _objects(1)["buffers"]["rb"]}})
+    assert not marker.exists()
+
+
+def test_state_that_is_not_tensors_and_plain_values_is_refused_at_save(tmp_path):
+    class Opaque:
+        def state_dict(self):
+            return {"handle": object()}
+
+        def load_state_dict(self, state):
+            pass
+
+    with pytest.raises(CheckpointError, match="module-opaque.*holds objects other than tensors"):
+        save_checkpoint(tmp_path, {"modules": {"opaque": Opaque()}})
+    assert _visible_names(tmp_path) == []
+
+
+def _truncate_manifest(path: Path) -> None:
+    manifest = path / "manifest.json"
+    manifest.write_bytes(manifest.read_bytes()[: manifest.stat().st_size // 2])
+
+
+def _truncate_buffer(path: Path) -> None:
+    (data,) = (path / "components").glob("*buffer-rb/state.pt")
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+
+
+def _overwrite_weights(path: Path) -> None:
+    """Same-size corruption: the bytes of the model's weight are replaced in its file."""
+    (data,) = (path / "components").glob("*module-model/state.pt")
+    content = data.read_bytes()
+    weight = torch.load(data, weights_only=True)["weight"]
+    start = content.index(weight.numpy().tobytes())
+    data.write_bytes(content[:start] + (weight + 1).numpy().tobytes() + content[start + weight.numel() * 4 :])
+    assert not torch.equal(torch.load(data, weights_only=True)["weight"], weight)  # torch.load would not notice
+
+
+DAMAGE = [
+    (_truncate_manifest, "manifest.json is missing or unreadable"),
+    (_truncate_buffer, r"buffer-rb/state.pt has \d+ bytes, \d+ were saved"),
+    (_overwrite_weights, r"module-model/state.pt differs from the saved file \(sha256 mismatch\)"),
+]
+DAMAGE_IDS = ["truncated-manifest", "truncated-data", "same-size-corruption"]
+
+
+@pytest.mark.parametrize("damage, reason", DAMAGE, ids=DAMAGE_IDS)
+def test_damaged_newest_checkpoint_is_named_and_the_one_before_resumes(tmp_path, damage, reason):
+    state = _objects(0)
+    _train(state, 3)
+    first = save_checkpoint(tmp_path, {**state, "progress": {"step": 3}})
+    _train(state, 1)
+    second = save_checkpoint(tmp_path, {**state, "progress": {"step": 4}})
+    damage(second)
+
+    with pytest.raises(CheckpointError, match=f"Checkpoint {re.escape(str(second))} is damaged: .*{reason}"):
+        load_checkpoint(second, _objects(1))
+    with pytest.warns(UserWarning, match=f"{re.escape(str(second))} is damaged .*{reason}.*resuming from {first}"):
+        assert latest_checkpoint(tmp_path) == first
+    assert load_checkpoint(first, _objects(1)) == {"step": 3}
+
+    # The next save takes the index after the damaged folder and prunes it, keeping the valid one.
+    third = save_checkpoint(tmp_path, {**state, "progress": {"step": 5}})
+    assert third.name == "checkpoint-000000000002"
+    assert _names(tmp_path) == [first.name, third.name]
+    assert latest_checkpoint(tmp_path) == third
+
+
+@pytest.mark.parametrize("damage, reason", DAMAGE, ids=DAMAGE_IDS)
+def test_no_valid_checkpoint_names_the_folder_to_delete(tmp_path, damage, reason):
+    state = _objects(0)
+    _train(state, 2)
+    only = save_checkpoint(tmp_path, state)
+    damage(only)
+    with pytest.raises(
+        CheckpointError, match=f"No valid checkpoint .*{reason}.*Delete {re.escape(str(only))} to start"
+    ):
+        latest_checkpoint(tmp_path)
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_only_the_filled_rows_of_a_buffer_are_saved(tmp_path, storage):
+    sizes = {}
+    for capacity in (40, 100_000):
+        buffer = TensorDictReplayBuffer(storage=storage(capacity), batch_size=4)
+        buffer.extend(_rows(0, 30))
+        path = save_checkpoint(tmp_path / str(capacity), {"buffers": {"rb": buffer}})
+        (data,) = (path / "components").glob("*buffer-rb/state.pt")
+        sizes[capacity] = data.stat().st_size
+    assert sizes[40] == sizes[100_000] < 10_000  # 30 rows of obs [2] float32 and index int64
+
+    restored = TensorDictReplayBuffer(storage=storage(100_000), batch_size=4)
+    load_checkpoint(path, {"buffers": {"rb": restored}})
+    assert restored[:]["obs"][:, 0].tolist() == list(range(30))
+    restored.extend(_rows(30, 50))  # the capacity is the new buffer's, not the 30 saved rows
+    assert len(restored) == 80 and restored[:]["obs"][:, 0].tolist() == list(range(80))
+
+
+def test_buffer_sampler_state_and_own_generator_continue_after_restore(tmp_path):
+    def buffer(seed: int) -> TensorDictReplayBuffer:
+        return TensorDictReplayBuffer(
+            storage=LazyTensorStorage(32),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=4,
+            generator=torch.Generator().manual_seed(seed),
+        )
+
+    original = buffer(5)
+    original.extend(_rows(0, 20))
+    for _ in range(2):
+        original.sample()  # the sampler is part-way through an epoch
+    path = save_checkpoint(tmp_path, {"buffers": {"rb": original}})
+    expected = [original.sample()["obs"][:, 0].tolist() for _ in range(4)]
+
+    restored = buffer(6)
+    torch.manual_seed(99)
+    load_checkpoint(path, {"buffers": {"rb": restored}}, restore_rng=False)
+    assert [restored.sample()["obs"][:, 0].tolist() for _ in range(4)] == expected

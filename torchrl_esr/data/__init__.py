@@ -15,7 +15,7 @@ from torchrl_esr.data.collect import LEVELS, TD3Settings, collect_levels, datase
 from torchrl_esr.data.dataset import OfflineDataset, load_dataset
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.importers import import_d4rl_hdf5, import_utds
-from torchrl_esr.data.minari_io import read_minari, write_dataset
+from torchrl_esr.data.minari_io import read_minari, write_dataset, write_datasets
 from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
 
 __all__ = [
@@ -38,4 +38,5 @@ __all__ = [
     "read_minari",
     "relabel_dataset",
     "write_dataset",
+    "write_datasets",
 ]

@@ -1,6 +1,6 @@
 """Replay buffers for the two phases: offline pre-training and online fine-tuning.
 
-Fine-tuning data modes (ESR_SPEC section 2, ``finetune.data``):
+Fine-tuning data modes (`docs/method.md` section 2.5, ``finetune.data``):
 
 - ``online``: only transitions collected in M_j;
 - ``relabeled``: the offline transitions with their rewards recomputed for M_j from the
@@ -247,7 +247,7 @@ def make_finetune_buffer(
         batch_size: default ``sample()`` size.
         relabel: for ``relabeled``, ``(family, task)`` of M_j or a callable (see
             :func:`relabel_dataset`).
-        offline_fraction: offline share of a mixed batch (ESR_SPEC: 0.5).
+        offline_fraction: offline share of a mixed batch (`docs/method.md` section 2.5: 0.5).
 
     Raises:
         ValueError: unknown mode, or missing offline dataset / relabel target.

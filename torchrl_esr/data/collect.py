@@ -1,6 +1,6 @@
 """Collect the offline datasets of ESR-O2O: TD3 levels for DMC, scripted policies for Meta-World.
 
-DMC (ESR_SPEC section 4, the UTDS recipe): train TD3 online on M_i with DrQ-v2-style
+DMC (`docs/method.md` section 4, the UTDS recipe): train TD3 online on M_i with DrQ-v2-style
 settings (:class:`TD3Settings`), keeping every transition with its physics state, and
 save four levels as Minari datasets ``esr/<family>-<task>/<level>-v<version>``:
 
@@ -40,8 +40,9 @@ from torchrl.objectives import SoftUpdate, TD3Loss
 from tqdm.auto import tqdm
 
 from torchrl_esr.data.errors import DatasetError
-from torchrl_esr.data.minari_io import minari_dataset_dir, write_dataset
+from torchrl_esr.data.minari_io import minari_dataset_dir, write_datasets
 from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
+from torchrl_esr.envs.registry import DMC_FAMILIES
 
 __all__ = [
     "LEVELS",
@@ -52,17 +53,17 @@ __all__ = [
     "dataset_id",
     "episode_returns",
     "project_level",
+    "write_levels",
 ]
 
 LEVELS = ("medium", "medium-replay", "expert", "replay")
 SCRIPTED_LEVEL = "scripted"
-_DMC_FAMILIES = ("walker", "quadruped", "jaco", "reacher")
 _STORED_KEYS = (*TRANSITION_KEYS, "episode", "physics", ("next", "physics"))
 
 
 @dataclass
 class TD3Settings:
-    """TD3 in the DrQ-v2 style of UTDS (ESR_SPEC section 4); the defaults are UTDS's."""
+    """TD3 in the DrQ-v2 style of UTDS (`docs/method.md` section 4); the defaults are UTDS's."""
 
     hidden: int = 1024
     lr: float = 1e-4
@@ -100,7 +101,7 @@ def random_transitions(family: str, task: str, episodes: int, seed: int = 0) -> 
     """
     from torchrl_esr.envs import make_env
 
-    with_physics = family in _DMC_FAMILIES
+    with_physics = family in DMC_FAMILIES
     env = make_env(family, task, seed=seed, with_physics=with_physics)
     runs = []
     for episode in range(episodes):
@@ -256,6 +257,53 @@ def _refuse_existing(ids: list[str], root, overwrite: bool) -> None:
         )
 
 
+def write_levels(
+    family: str,
+    task: str,
+    levels: dict[str, tuple[TensorDict, dict]],
+    *,
+    seed: int,
+    root,
+    version: int,
+    namespace: str,
+    overwrite: bool,
+) -> dict[str, Path]:
+    """Write the levels of one collection run together, with what Minari users expect to find.
+
+    Each dataset records the gymnasium spec of M_i (``recover_environment()``) and, when
+    ``task`` is the offline task of a task pair, of its online task M_j
+    (``recover_environment(eval_env=True)``), its requirements, and descriptions of its
+    namespaces.
+    """
+    from torchrl_esr.envs import TASK_PAIRS
+    from torchrl_esr.envs.gym_ids import env_spec, requirements
+
+    pair = next((p for p in TASK_PAIRS.values() if p.family == family and p.offline_task == task), None)
+    about = f"{family} task {task}"
+    if pair is not None:
+        about += f", the offline task M_i of task pair {pair.name} (online task M_j: {pair.online_task})"
+    namespaces = {
+        namespace: {
+            "description": f"Offline datasets of torchrl_esr (ESR-O2O), namespace {namespace}: one sub-namespace "
+            "<family>-<task> per offline task, written by recipes/collect_dataset.py."
+        },
+        f"{namespace}/{family}-{task}": {
+            "description": f"Levels {', '.join(levels)} of {about}, collected in one run with seed {seed}."
+        },
+    }
+    ids = {level: dataset_id(family, task, level, version, namespace) for level in levels}
+    paths = write_datasets(
+        {ids[level]: levels[level] for level in levels},
+        root=root,
+        overwrite=overwrite,
+        env_spec=env_spec(family, task, seed),
+        eval_env_spec=None if pair is None else env_spec(family, pair.online_task, seed),
+        requirements=requirements(family),
+        namespaces=namespaces,
+    )
+    return {level: paths[ids[level]] for level in levels}
+
+
 def _summary(data: TensorDict) -> dict:
     """Size and return facts of a level, stored in its metadata."""
     returns = episode_returns(data)
@@ -325,18 +373,15 @@ def collect_td3_levels(
         "td3": asdict(cfg),
         "medium_snapshot_frames": medium_at,
         "medium_below_expert": bool(medium_return <= expert_return),
+        "rollout_episodes": rollout_episodes,
         "rollout_noise_std": rollout_noise_std,
+        "num_snapshots": num_snapshots,
     }
-    paths = {}
-    for level in LEVELS:
-        meta = {**common, "level": level, **_summary(levels[level])}
-        paths[level] = write_dataset(
-            dataset_id(family, task, level, version, namespace),
-            levels[level],
-            root=root,
-            overwrite=overwrite,
-            metadata=meta,
-        )
+    written = {level: (levels[level], {**common, "level": level, **_summary(levels[level])}) for level in LEVELS}
+    paths = write_levels(
+        family, task, written, seed=seed, root=root, version=version, namespace=namespace, overwrite=overwrite
+    )
+    for level, (_, meta) in written.items():
         print(
             f"{dataset_id(family, task, level, version, namespace)}: {meta['transitions']} transitions, "
             f"{meta['episodes']} episodes, mean return {meta['mean_return']:.2f}"
@@ -402,12 +447,21 @@ def collect_scripted(
         "success_rate": float(np.mean(successes)),
         **_summary(data),
     }
-    path = write_dataset(did, data, root=root, overwrite=overwrite, metadata=meta)
+    paths = write_levels(
+        "metaworld",
+        task,
+        {SCRIPTED_LEVEL: (data, meta)},
+        seed=seed,
+        root=root,
+        version=version,
+        namespace=namespace,
+        overwrite=overwrite,
+    )
     print(
         f"{did}: {meta['transitions']} transitions, {episodes} episodes, mean return "
         f"{meta['mean_return']:.1f}, success rate {meta['success_rate']:.2f}"
     )
-    return {SCRIPTED_LEVEL: path}
+    return paths
 
 
 def collect_levels(
@@ -424,11 +478,11 @@ def collect_levels(
     rollouts). Meta-World: :func:`collect_scripted` with ``frames // 500`` episodes.
     ``kwargs`` go to those functions.
     """
-    if family in _DMC_FAMILIES:
+    if family in DMC_FAMILIES:
         return collect_td3_levels(family, task, frames, seed, root, **kwargs)
     if family == "metaworld":
         return collect_scripted(task, max(1, frames // 500), seed, root, **kwargs)
     raise ValueError(
-        f"no collection for family {family!r}: DMC families {_DMC_FAMILIES} train TD3, "
+        f"no collection for family {family!r}: DMC families {DMC_FAMILIES} train TD3, "
         "metaworld uses scripted policies; AntMaze data come from D4RL/Minari files."
     )

@@ -79,14 +79,19 @@ class OfflineDataset:
 def _is_d4rl_file(path: Path) -> bool:
     """Whether an hdf5 file has D4RL's flat ``observations`` array at its top level."""
     with open_hdf5(path) as file:
-        return isinstance(file.get("observations"), h5py.Dataset)
+        try:
+            return isinstance(file.get("observations"), h5py.Dataset)
+        except (KeyError, OSError, RuntimeError, TypeError, ValueError) as err:
+            raise DatasetError(
+                f"cannot read {path}: the hdf5 file is corrupt ({type(err).__name__}: {err}). Fix: copy it again."
+            ) from err
 
 
-def _read_source(path: Path) -> tuple[TensorDict, dict, str]:
+def _read_source(path: Path, require_checksums: bool) -> tuple[TensorDict, dict, str]:
     """Read an existing path in whichever accepted layout it has."""
     if path.is_dir():
         if is_minari_dir(path):
-            data, meta = read_minari(path)
+            data, meta = read_minari(path, require_checksums=require_checksums)
             return data, meta, meta.get("dataset_id", path.name)
         if find_utds_episodes(path):
             return import_utds(path), {"format": "utds"}, path.name
@@ -97,7 +102,7 @@ def _read_source(path: Path) -> tuple[TensorDict, dict, str]:
             )
     elif path.suffix in (".hdf5", ".h5"):
         if path.name == "main_data.hdf5" and is_minari_dir(path.parent.parent):
-            return _read_source(path.parent.parent)
+            return _read_source(path.parent.parent, require_checksums)
         if _is_d4rl_file(path):
             return import_d4rl_hdf5(path), {"format": "d4rl"}, path.stem
     raise DatasetError(
@@ -113,6 +118,7 @@ def load_dataset(
     expected_obs_dim: int | None = None,
     expected_action_dim: int | None = None,
     drop_invalid: bool = False,
+    require_checksums: bool = False,
 ) -> OfflineDataset:
     """Load and validate an offline dataset from any accepted layout.
 
@@ -123,10 +129,12 @@ def load_dataset(
         expected_obs_dim, expected_action_dim: the target environment's sizes; a
             mismatch raises.
         drop_invalid: drop transitions with NaN/Inf (with a warning) instead of raising.
+        require_checksums: the source must be a Minari dataset with recorded checksums
+            (this project's own ids: a dataset without them was never finished).
 
     Raises:
-        DatasetError: missing source, unknown layout, corrupt/truncated/empty files,
-            size mismatch or non-finite values.
+        DatasetError: missing source, unknown layout, corrupt/truncated/empty files (or
+            files that differ from their checksums), size mismatch or non-finite values.
     """
     path = Path(source)
     if not path.exists():
@@ -139,7 +147,12 @@ def load_dataset(
                 "$MINARI_DATASETS_PATH to the folder that holds it)."
             )
         path = candidate
-    data, metadata, dataset_id = _read_source(path)
+    if require_checksums and not is_minari_dir(path):
+        raise DatasetError(
+            f"{path} is not a complete Minari dataset (no data/main_data.hdf5). Fix: delete it and "
+            f"collect it again with {COLLECT_COMMAND}."
+        )
+    data, metadata, dataset_id = _read_source(path, require_checksums)
     data = validate_transitions(
         data,
         source=str(source),

@@ -157,19 +157,21 @@ def import_d4rl_hdf5(path: str | os.PathLike) -> TensorDict:
         )
     keys = ("observations", "actions", "rewards", "terminals", "timeouts")
     with open_hdf5(path) as file:
-        missing = [k for k in keys if k not in file]
-        if missing:
-            raise DatasetError(
-                f"{path} lacks the D4RL keys {missing} (it has {sorted(file.keys())}). "
-                "Fix: use a D4RL dataset file (observations, actions, rewards, terminals, timeouts)."
-            )
         try:
-            arr = {k: file[k][()] for k in keys}
-            next_obs = file["next_observations"][()] if "next_observations" in file else None
-        except OSError as err:
+            present = set(file.keys())
+            arr = {k: file[k][()] for k in keys if k in present}
+            next_obs = file["next_observations"][()] if "next_observations" in present else None
+        except (KeyError, OSError, RuntimeError, TypeError, ValueError) as err:
             raise DatasetError(
-                f"cannot read {path}: its arrays are truncated or corrupt ({err}). Fix: copy it again."
+                f"cannot read {path}: its arrays are truncated or corrupt ({type(err).__name__}: {err}). "
+                "Fix: copy it again."
             ) from err
+    missing = [k for k in keys if k not in present]
+    if missing:
+        raise DatasetError(
+            f"{path} lacks the D4RL keys {missing} (it has {sorted(present)}). "
+            "Fix: use a D4RL dataset file (observations, actions, rewards, terminals, timeouts)."
+        )
     n = len(arr["observations"])
     lengths = {k: len(v) for k, v in arr.items()}
     if n == 0 or any(v != n for v in lengths.values()):

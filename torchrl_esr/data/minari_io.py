@@ -18,18 +18,21 @@ memmap, after filling ``td_data``), see ``tests/data/test_minari_io.py``.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import itertools
 import json
 import os
 import shutil
 import uuid
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 
 import gymnasium as gym
 import h5py
 import numpy as np
 import torch
+from gymnasium.envs.registration import EnvSpec
 from tensordict import TensorDict
 
 from torchrl_esr.data.errors import COLLECT_COMMAND, DatasetError
@@ -41,7 +44,9 @@ __all__ = [
     "minari_root",
     "open_hdf5",
     "read_minari",
+    "verify_checksums",
     "write_dataset",
+    "write_datasets",
 ]
 
 _MAIN_FILE = Path("data") / "main_data.hdf5"
@@ -157,6 +162,150 @@ def _jsonable(value):
     return json.loads(json.dumps(value, default=lambda x: x.tolist() if hasattr(x, "tolist") else str(x)))
 
 
+def _describe(dataset_id: str, metadata: dict, env_spec, eval_env_spec, requirements) -> str:
+    """Minari's ``description`` (printed by ``minari show``): how the data were made and what they need."""
+    lines = [f"torchrl_esr dataset `{dataset_id}`, made with `{metadata.get('algorithm', 'torchrl_esr')}`."]
+    if env_spec is not None:
+        lines.append(f"Collected on `{env_spec.id}` (kwargs `{env_spec.kwargs}`).")
+    if eval_env_spec is not None:
+        lines.append(f"Evaluation env: `{eval_env_spec.id}` (kwargs `{eval_env_spec.kwargs}`).")
+    if metadata:
+        settings = ", ".join(f"{key}=`{value}`" for key, value in _jsonable(metadata).items())
+        lines.append(f"Settings: {settings}.")
+    if requirements:
+        lines.append(f"Requirements: `{' '.join(requirements)}`.")
+    return "\n\n".join(lines)
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _checksums(dataset_dir: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``data/`` but the metadata, keyed by path relative to ``dataset_dir``."""
+    return {
+        f.relative_to(dataset_dir).as_posix(): _sha256(f)
+        for f in sorted((dataset_dir / "data").rglob("*"))
+        if f.is_file() and f.name != _META_FILE.name
+    }
+
+
+def _write_namespace(root: Path, namespace: str, metadata: dict) -> None:
+    """Write Minari's namespace metadata of ``namespace`` under ``root`` (replacing the file in one step)."""
+    target = root / namespace / _NAMESPACE_FILE
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{_NAMESPACE_FILE}.{uuid.uuid4().hex}")
+    tmp.write_text(json.dumps(_jsonable(metadata)))
+    tmp.replace(target)
+
+
+def write_datasets(
+    datasets: Mapping[str, tuple[TensorDict, dict | None]],
+    *,
+    root: str | os.PathLike | None = None,
+    overwrite: bool = False,
+    env_spec: EnvSpec | None = None,
+    eval_env_spec: EnvSpec | None = None,
+    requirements: list[str] | None = None,
+    namespaces: Mapping[str, dict] | None = None,
+) -> dict[str, Path]:
+    """Write several Minari datasets (``{id: (TED transitions, metadata)}``) and return their folders.
+
+    All of them are built in one temporary folder under ``root`` and then renamed into
+    place, so a crash never leaves a half-written dataset under a real id. Each dataset
+    records the SHA-256 of its data files (its metadata's ``esr.checksums``), written
+    last: :func:`read_minari` checks them, and a dataset without them is not one this
+    package finished writing.
+
+    Args:
+        datasets: ids such as ``"esr/reacher-top_left/expert-v0"``, each with TED
+            transitions (see :mod:`torchrl_esr.data.ted`), batch ``[N]``, whose episodes
+            are contiguous runs of ``episode`` (or end at ``("next", "done")``) and are
+            renumbered ``0..E-1`` in order, and JSON-serialisable facts stored with it
+            (level, returns, ``algorithm``, settings, seed, ...), returned by :func:`read_minari`.
+        root: datasets folder (default ``$MINARI_DATASETS_PATH``).
+        overwrite: replace existing datasets of the same ids.
+        env_spec, eval_env_spec: gymnasium specs of the env the data come from and of the
+            env to evaluate on, returned by ``MinariDataset.recover_environment()`` and
+            ``recover_environment(eval_env=True)``.
+        requirements: pip-style requirements of those envs (Minari's ``requirements``).
+        namespaces: Minari namespace metadata (``{"description": ...}``) by namespace.
+
+    Raises:
+        DatasetError: an id exists and ``overwrite`` is False, a batch is empty, or a key
+            cannot be stored.
+    """
+    root = minari_root(root)
+    existing = [i for i in datasets if (root / i).exists()]
+    if existing and not overwrite:
+        raise DatasetError(
+            f"datasets {existing} already exist under {root}. Fix: pass overwrite=True "
+            "to replace them, or choose other ids (bump their -v<version>)."
+        )
+    buffers = {}
+    for dataset_id, (data, _) in datasets.items():
+        if data.batch_size.numel() == 0 or data.ndim != 1:
+            raise DatasetError(
+                f"cannot write dataset {dataset_id!r}: expected a non-empty [N] batch of "
+                f"transitions, got batch size {tuple(data.batch_size)}."
+            )
+        data = data.cpu()
+        pairs, next_only = _info_keys(data)
+        spaces = [gym.spaces.Box(-np.inf, np.inf, (data["observation"].shape[-1],), np.float32)]
+        spaces.append(gym.spaces.Box(-1.0, 1.0, (data["action"].shape[-1],), np.float32))
+        buffers[dataset_id] = (_episode_buffers(data, pairs, next_only), spaces, pairs, next_only)
+
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = root / f".tmp-{uuid.uuid4().hex}"
+    try:
+        with _minari_datasets_path(tmp), warnings.catch_warnings():
+            # Minari warns about every missing optional field (author email, ...).
+            warnings.simplefilter("ignore", UserWarning)
+            import minari
+
+            for dataset_id, (episodes, (obs_space, act_space), pairs, next_only) in buffers.items():
+                metadata = dict(datasets[dataset_id][1] or {})
+                dataset = minari.create_dataset_from_buffers(
+                    dataset_id,
+                    episodes,
+                    eval_env=eval_env_spec,
+                    observation_space=obs_space,
+                    action_space=act_space,
+                    algorithm_name=str(metadata.get("algorithm", "torchrl_esr")),
+                    author={"torchrl_esr"},
+                    code_permalink="torchrl_esr/data/collect.py",
+                    description=_describe(dataset_id, metadata, env_spec, eval_env_spec, requirements),
+                    requirements=requirements,
+                )
+                esr = {"pair_infos": pairs, "next_only_infos": next_only, **metadata}
+                esr["checksums"] = _checksums(tmp / dataset_id)
+                dataset.storage.update_metadata(
+                    {"esr": _jsonable(esr), **({"env_spec": env_spec.to_json()} if env_spec else {})}
+                )
+        for ns_file in tmp.rglob(_NAMESPACE_FILE):
+            target = root / ns_file.relative_to(tmp)
+            if not target.exists():
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(ns_file, target)
+        for namespace, metadata in (namespaces or {}).items():
+            _write_namespace(root, namespace, metadata)
+        paths = {}
+        for k, dataset_id in enumerate(datasets):
+            final = root / dataset_id
+            final.parent.mkdir(parents=True, exist_ok=True)
+            if final.exists():
+                final.rename(tmp / f"replaced-{k}")
+            (tmp / dataset_id).rename(final)
+            paths[dataset_id] = final
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return paths
+
+
 def write_dataset(
     dataset_id: str,
     data: TensorDict,
@@ -164,76 +313,14 @@ def write_dataset(
     root: str | os.PathLike | None = None,
     overwrite: bool = False,
     metadata: dict | None = None,
+    **kwargs,
 ) -> Path:
     """Write TED transitions as the Minari dataset ``dataset_id`` and return its folder.
 
-    The dataset is built in a temporary folder under ``root`` and moved into place with
-    one rename, so a crash never leaves a half-written dataset under the real id.
-
-    Args:
-        dataset_id: a Minari id, e.g. ``"esr/reacher-top_left/expert-v0"``.
-        data: TED transitions (see :mod:`torchrl_esr.data.ted`), batch ``[N]``; episodes are
-            contiguous runs of ``episode`` (or end at ``("next", "done")``) and are
-            renumbered ``0..E-1`` in order.
-        root: datasets folder (default ``$MINARI_DATASETS_PATH``).
-        overwrite: replace an existing dataset of the same id.
-        metadata: JSON-serialisable facts stored with the dataset (level, returns, ...),
-            returned by :func:`read_minari`.
-
-    Raises:
-        DatasetError: the id exists and ``overwrite`` is False, ``data`` is empty, or a
-            key cannot be stored.
+    The one-dataset case of :func:`write_datasets` (``kwargs``: its ``env_spec``,
+    ``eval_env_spec``, ``requirements``, ``namespaces``).
     """
-    root = minari_root(root)
-    final = root / dataset_id
-    if final.exists() and not overwrite:
-        raise DatasetError(
-            f"dataset {dataset_id!r} already exists at {final}. Fix: pass overwrite=True "
-            "to replace it, or choose another id (bump its -v<version>)."
-        )
-    if data.batch_size.numel() == 0 or data.ndim != 1:
-        raise DatasetError(
-            f"cannot write dataset {dataset_id!r}: expected a non-empty [N] batch of "
-            f"transitions, got batch size {tuple(data.batch_size)}."
-        )
-    data = data.cpu()
-    pairs, next_only = _info_keys(data)
-    buffers = _episode_buffers(data, pairs, next_only)
-    obs_dim, act_dim = data["observation"].shape[-1], data["action"].shape[-1]
-
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = root / f".tmp-{uuid.uuid4().hex}"
-    try:
-        with _minari_datasets_path(tmp), warnings.catch_warnings():
-            # Minari warns about every missing optional field (author, env spec, ...).
-            warnings.simplefilter("ignore", UserWarning)
-            import minari
-
-            dataset = minari.create_dataset_from_buffers(
-                dataset_id,
-                buffers,
-                observation_space=gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32),
-                action_space=gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32),
-                algorithm_name=str((metadata or {}).get("algorithm", "torchrl_esr")),
-                author={"torchrl_esr"},
-                code_permalink="torchrl_esr/data/minari_io.py",
-                description=f"torchrl_esr dataset {dataset_id}",
-            )
-            dataset.storage.update_metadata(
-                {"esr": _jsonable({"pair_infos": pairs, "next_only_infos": next_only, **(metadata or {})})}
-            )
-        for ns_file in tmp.rglob(_NAMESPACE_FILE):
-            target = root / ns_file.relative_to(tmp)
-            if not target.exists():
-                target.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(ns_file, target)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        if final.exists():
-            final.rename(tmp / "replaced")
-        (tmp / dataset_id).rename(final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return final
+    return write_datasets({dataset_id: (data, metadata)}, root=root, overwrite=overwrite, **kwargs)[dataset_id]
 
 
 def open_hdf5(path: Path) -> h5py.File:
@@ -297,30 +384,84 @@ def _read_episode(group: h5py.Group, pair_infos: list[str], next_only: list[str]
     return out
 
 
-def read_minari(path: str | os.PathLike) -> tuple[TensorDict, dict]:
+def _corrupt(path: Path, what: str) -> DatasetError:
+    return DatasetError(
+        f"{path} {what}: the file is corrupt or truncated, and its values cannot be trusted. Fix: delete "
+        f"the dataset folder {path.parent.parent} and re-create it (datasets of this project: "
+        f"{COLLECT_COMMAND}), or copy it again."
+    )
+
+
+def verify_checksums(path: str | os.PathLike, *, required: bool = False) -> bool:
+    """Check the data files of the Minari dataset folder ``path`` against their recorded SHA-256.
+
+    Returns whether checksums were recorded (datasets from other writers have none).
+
+    Raises:
+        DatasetError: a file is missing or differs from its checksum, or ``required`` and
+            none are recorded (the dataset was not finished by :func:`write_datasets`).
+    """
+    path = Path(path)
+    checksums = _read_metadata(path).get("esr", {}).get("checksums")
+    if checksums is None:
+        if required:
+            raise DatasetError(
+                f"{path} records no checksums, so it is not a dataset this project finished writing "
+                f"(a copy left half written, or one from another writer). Fix: delete {path} and "
+                f"collect it again ({COLLECT_COMMAND})."
+            )
+        return False
+    for name, expected in checksums.items():
+        file = path / name
+        if not file.is_file():
+            raise _corrupt(file, "is missing")
+        if _sha256(file) != expected:
+            raise _corrupt(file, "does not match the SHA-256 recorded in its metadata")
+    return True
+
+
+def _read_metadata(path: Path) -> dict:
+    try:
+        return json.loads((path / _META_FILE).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DatasetError(
+            f"{path / _META_FILE} is missing or unreadable ({err}); {path} is not a complete "
+            f"Minari dataset. Fix: delete it and re-create it ({COLLECT_COMMAND})."
+        ) from err
+
+
+def read_minari(path: str | os.PathLike, *, require_checksums: bool = False) -> tuple[TensorDict, dict]:
     """Read the Minari dataset folder ``path`` into TED transitions and its metadata.
+
+    Recorded checksums are checked first (:func:`verify_checksums`); any error while
+    reading the hdf5 file becomes a :class:`DatasetError` naming it.
+
+    Args:
+        path: the dataset folder (the one holding ``data/main_data.hdf5``).
+        require_checksums: refuse a dataset without checksums (for this project's own ids).
 
     Returns:
         ``(data, metadata)``: ``data`` has batch ``[N]`` with ``episode`` equal to the
         Minari episode number; ``metadata`` is Minari's metadata with this package's
-        entries (written by :func:`write_dataset`) merged in at the top level.
+        entries (written by :func:`write_datasets`) merged in at the top level.
 
     Raises:
         DatasetError: the files are missing, truncated or corrupt.
     """
     path = Path(path)
-    try:
-        meta = json.loads((path / _META_FILE).read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise DatasetError(
-            f"{path / _META_FILE} is missing or unreadable ({err}); {path} is not a complete "
-            f"Minari dataset. Fix: re-create it ({COLLECT_COMMAND})."
-        ) from err
+    meta = _read_metadata(path)
+    verify_checksums(path, required=require_checksums)
     esr = meta.pop("esr", {})
     pair_infos, next_only = esr.get("pair_infos", []), esr.get("next_only_infos", [])
-    with open_hdf5(path / _MAIN_FILE) as file:
-        names = sorted(file.keys(), key=lambda k: int(k.rsplit("_", 1)[-1]))
-        episodes = [_read_episode(file[name], pair_infos, next_only, f"{path} episode {name}") for name in names]
+    main = path / _MAIN_FILE
+    with open_hdf5(main) as file:
+        try:
+            names = sorted(file.keys(), key=lambda k: int(k.rsplit("_", 1)[-1]))
+            episodes = [_read_episode(file[name], pair_infos, next_only, f"{main} episode {name}") for name in names]
+        except DatasetError:
+            raise
+        except (KeyError, OSError, RuntimeError, TypeError, ValueError) as err:
+            raise _corrupt(main, f"cannot be read ({type(err).__name__}: {err})") from err
     if not episodes:
         raise DatasetError(f"Minari dataset {path} holds no episodes. Fix: re-create it ({COLLECT_COMMAND}).")
     cat = {k: np.concatenate([ep[k] for ep in episodes]) for k in episodes[0]}

@@ -4,7 +4,7 @@ The D4RL datasets (Minari ``D4RL/antmaze/*-v1``) were collected with
 ``continuing_task=True, reset_target=False``. Evaluation and fine-tuning use D4RL's
 evaluation maps: the ant starts in the bottom-left cell and the goal is the fixed far
 cell (D4RL ``maze_env.py``: ``U_MAZE_EVAL``, ``BIG_MAZE_EVAL``, ``HARDEST_MAZE_EVAL``);
-"play" and "diverse" datasets of one maze share that env. This departs from ESR_SPEC's
+"play" and "diverse" datasets of one maze share that env. This departs from docs/method.md's
 ``*_Diverse_GR-v4`` ids, which are the data-collection envs with random goals.
 
 Observation: concat(achieved_goal (xy), observation (27)) = 29-D, the D4RL hdf5 layout

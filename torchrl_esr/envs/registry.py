@@ -90,6 +90,8 @@ TASK_PAIRS: dict[str, TaskPair] = {
     pair.name: pair
     for pair in (
         _pair("quadruped", "quadruped", "walk", "roll", "small"),
+        _pair("quadruped_roll_walk", "quadruped", "roll", "walk", "small"),  # the paper's Sec. 4 data-coverage study
+        _pair("quadruped_roll_fast_run", "quadruped", "roll_fast", "run", "small"),  # the authors' run script
         _pair("walker_run_jump", "walker", "run", "jump", "small"),
         _pair("walker_walk_flip", "walker", "walk", "flip", "small"),
         _pair("jaco_tl_bl", "jaco", "reach_top_left", "reach_bottom_left", "big"),

@@ -7,7 +7,7 @@ Protocol (the same for both agents):
   from the fixed start, truncated at the step limit). Every online step appends the transition
   to an online buffer and makes one update on a batch of ``batch_size`` transitions: the newest
   one plus ``batch_size - 1`` drawn uniformly from the buffer. Only online data is used, since
-  the offline rewards belong to goal A (ESR_SPEC ``finetune.data: online``).
+  the offline rewards belong to goal A (docs/method.md ``finetune.data: online``).
 - The score is the number of online steps until the greedy policy is optimal for B from the
   start (:func:`~torchrl_esr.gridworld.four_rooms.greedy_policy_is_optimal`), checked after
   every update; ``None`` when the budget runs out first.

@@ -14,8 +14,8 @@ from torchrl_esr.modules.actor import make_actor
 from torchrl_esr.modules.features import BasicFeature, FeatureKind
 from torchrl_esr.modules.successor import HeadKind, QHeadEnsemble, SuccessorFeatureEnsemble
 
-EnsembleKind = Literal["full", "shared_sr", "vanilla"]
-ENSEMBLE_KINDS: tuple[str, ...] = ("full", "shared_sr", "vanilla")
+EnsembleKind = Literal["full", "shared_sr", "vanilla", "all_pairs"]
+ENSEMBLE_KINDS: tuple[str, ...] = ("full", "shared_sr", "vanilla", "all_pairs")
 
 
 @dataclass
@@ -27,6 +27,11 @@ class ESRNetworks:
     qvalue: QHeadEnsemble
     feature: BasicFeature
     ensemble: EnsembleKind
+
+    @property
+    def head_inputs(self) -> str:
+        """``ESRLoss(head_inputs=...)`` for this structure: ``"all"`` for ``all_pairs``, else ``"own"``."""
+        return "all" if self.ensemble == "all_pairs" else "own"
 
 
 def specs_from_dims(observation_dim: int, action_dim: int) -> tuple[Composite, Bounded]:
@@ -46,6 +51,7 @@ def make_esr_networks(
     sf_cells: Sequence[int] = (256, 256),
     head_cells: Sequence[int] = (256,),
     actor_cells: Sequence[int] = (256, 256),
+    sf_layer_norm: bool = True,
     observation_key: str = "observation",
 ) -> ESRNetworks:
     """Build the actor and ensembles with sizes read from the specs.
@@ -54,12 +60,17 @@ def make_esr_networks(
         observation_spec: a ``Composite`` holding ``observation_key`` (e.g. ``env.observation_spec``)
             or the observation's own spec.
         action_spec: the action's bounded spec (e.g. ``env.action_spec``).
-        num_members: ``n``, the number of Q heads (and of psi members when ``ensemble="full"``).
+        num_members: ``n``, the number of Q heads (and of psi members for ``"full"`` and ``"all_pairs"``).
         ensemble: ``"full"`` (n psi, n heads: ESR-O2O), ``"shared_sr"`` (one psi shared by n heads:
             "w/o ensemble SR"), ``"vanilla"`` (one psi, two heads; pair it with
-            ``ESRLoss(target="min")``). ``num_members`` is ignored for ``"vanilla"``.
+            ``ESRLoss(target="min")``), ``"all_pairs"`` (n psi, n heads, every head reading every
+            psi member: the authors' released code; pair it with ``ESRLoss(head_inputs="all")``,
+            which :attr:`ESRNetworks.head_inputs` gives). ``num_members`` is ignored for ``"vanilla"``.
         head: ``"mlp"`` or ``"linear"`` (Q = psi^T w).
         feature: basic feature phi, see :class:`BasicFeature`.
+        sf_cells, head_cells, actor_cells: hidden widths of psi, of the Q heads and of the actor.
+        sf_layer_norm: LayerNorm after every hidden Linear of psi (the paper: yes; the released
+            code: no).
     """
     if ensemble not in ENSEMBLE_KINDS:
         raise ValueError(f"Unknown ensemble kind {ensemble!r}; choose one of {ENSEMBLE_KINDS}.")
@@ -76,13 +87,19 @@ def make_esr_networks(
         action_spec = action_spec["action"]
     observation_dim, action_dim = observation_spec.shape[-1], action_spec.shape[-1]
     num_heads = 2 if ensemble == "vanilla" else num_members
-    num_psi = num_heads if ensemble == "full" else 1
+    num_psi = num_heads if ensemble in ("full", "all_pairs") else 1
     basic_feature = BasicFeature(feature)
     feature_dim = basic_feature.dim(observation_dim, action_dim)
     return ESRNetworks(
         actor=make_actor(observation_dim, action_spec, actor_cells, observation_key=observation_key),
         successor_features=SuccessorFeatureEnsemble(
-            num_psi, observation_dim, action_dim, feature_dim, sf_cells, in_keys=(observation_key, "action")
+            num_psi,
+            observation_dim,
+            action_dim,
+            feature_dim,
+            sf_cells,
+            in_keys=(observation_key, "action"),
+            layer_norm=sf_layer_norm,
         ),
         qvalue=QHeadEnsemble(num_heads, feature_dim, head, head_cells),
         feature=basic_feature,

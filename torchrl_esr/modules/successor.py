@@ -34,7 +34,8 @@ class SuccessorFeatureEnsemble(_Ensemble):
     """``n`` successor-feature networks psi_k(s, a) -> R^{dim phi}, run as one batched call.
 
     Each member is an MLP on concat(observation, action) with LayerNorm after every
-    hidden Linear and ReLU, initialised independently of the others.
+    hidden Linear (the paper's networks; ``layer_norm=False`` for the authors' released
+    code) and ReLU, initialised independently of the others.
 
     Args:
         num_members: ensemble size ``n`` (1 for the shared-SR ablations).
@@ -42,12 +43,14 @@ class SuccessorFeatureEnsemble(_Ensemble):
         action_dim: width of the action.
         feature_dim: width of the basic feature phi (the output width).
         num_cells: hidden widths.
-        in_keys: observation and action keys.
+        in_keys: the inputs, concatenated in this order (observation and action keys).
         out_key: where the successor features are written.
+        layer_norm: LayerNorm after every hidden Linear.
 
     Called on a tensordict with batch ``[*B]`` it returns a new tensordict with batch
-    ``[n, *B]`` holding ``out_key`` of shape ``[n, *B, feature_dim]``. The loss uses the
-    tensor method :meth:`features` directly.
+    ``[n, *B]`` holding ``out_key`` of shape ``[n, *B, feature_dim]``. ``ESRLoss`` reads
+    the ``in_keys`` entries itself and calls :meth:`features` with explicit parameters
+    (its fast path: one batched matmul per layer, no ``torch.vmap``).
 
     Examples:
         >>> sf = SuccessorFeatureEnsemble(4, observation_dim=3, action_dim=2, feature_dim=3, num_cells=(8,))
@@ -66,33 +69,36 @@ class SuccessorFeatureEnsemble(_Ensemble):
         *,
         in_keys: Sequence[NestedKey] = ("observation", "action"),
         out_key: NestedKey = "successor_features",
+        layer_norm: bool = True,
     ):
         super().__init__()
         self.in_keys = list(in_keys)
         self.out_keys = [out_key]
         self.num_members = num_members
         self.feature_dim = feature_dim
-        self.net = EnsembleMLP(num_members, observation_dim + action_dim, feature_dim, num_cells)
+        self.net = EnsembleMLP(num_members, observation_dim + action_dim, feature_dim, num_cells, layer_norm=layer_norm)
 
-    def features(
-        self, observation: torch.Tensor, action: torch.Tensor, params: TensorDictBase | None = None
-    ) -> torch.Tensor:
+    def features(self, *inputs: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
         """psi_k(s, a) for every member: ``[*B, o], [*B, a] -> [n, *B, feature_dim]``.
 
-        ``params``: other parameters of this module's structure (``TensorDict.from_module``),
-        e.g. the target network's; ``None`` uses the module's own.
+        ``inputs`` are the ``in_keys`` entries in their order (concatenated). ``params``: other
+        parameters of this module's structure (``TensorDict.from_module``), e.g. the target
+        network's; ``None`` uses the module's own.
         """
         net_params = None if params is None else params.get("net")
-        return self.net(torch.cat([observation, action], -1).unsqueeze(0), net_params)
+        return self.net(torch.cat(inputs, -1).unsqueeze(0), net_params)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        observation, action = (tensordict.get(key) for key in self.in_keys)
-        psi = self.features(observation, action)  # [n, *B, d]
+        psi = self.features(*(tensordict.get(key) for key in self.in_keys))  # [n, *B, d]
         return TensorDict({self.out_keys[0]: psi}, batch_size=psi.shape[:-1])
 
 
 class QHeadEnsemble(_Ensemble):
     """``n`` Q heads, head k reading member k's successor features: ``[m, *B, d] -> [n, *B, 1]``.
+
+    Every head reads every member (the authors' released code) when the input is
+    ``[1, m, *B, d]`` (one input shared by the heads, whose batch holds the members): the
+    output is then ``[n, m, *B, 1]``.
 
     Args:
         num_members: number of heads ``n``.
@@ -128,7 +134,8 @@ class QHeadEnsemble(_Ensemble):
         self.net = EnsembleMLP(num_members, feature_dim, 1, cells, bias_out=head == "mlp")
 
     def values(self, successor_features: torch.Tensor, params: TensorDictBase | None = None) -> torch.Tensor:
-        """Q_k(psi_k): ``[m, *B, d] -> [n, *B, 1]``; ``params`` as in :meth:`SuccessorFeatureEnsemble.features`."""
+        """Q_k(psi_k): ``[m, *B, d] -> [n, *B, 1]`` (``m`` is ``n`` or 1, shared); ``params`` as in
+        :meth:`SuccessorFeatureEnsemble.features`."""
         return self.net(successor_features, None if params is None else params.get("net"))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

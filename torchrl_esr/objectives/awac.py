@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import torch
@@ -13,13 +12,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives.common import LossModule
 from torchrl.objectives.utils import _vmap_func, distance_loss
 
-from torchrl_esr.objectives.baseline_utils import TDValueEstimatorMixin, check_probabilistic_actor
+from torchrl_esr.objectives.baseline_utils import ActorCriticKeys, TDValueEstimatorMixin, check_probabilistic_actor
 
 
 class AWACLoss(TDValueEstimatorMixin, LossModule):
     r"""AWAC loss: advantage-weighted regression actor, SAC-style twin-Q critic without entropy.
 
-    Follows CORL's ``awac.py`` (the implementation behind the AntMaze numbers ESR_SPEC quotes)::
+    Follows CORL's ``awac.py`` (the implementation behind the AntMaze numbers docs/method.md quotes)::
 
         A(s, a)      = min_k Q_k(s, a) - min_k Q_k(s, a_pi),   a_pi ~ pi(.|s)   (no gradient)
         w(s, a)      = min(exp(A / lambda), max_weight)
@@ -41,39 +40,22 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         awac_lambda: temperature lambda of the advantage weights (AWAC / CORL: 0.1 for AntMaze).
         max_weight: upper clamp of the weights.
         loss_function: ``"l2"`` (CORL), ``"l1"`` or ``"smooth_l1"``.
-        reduction: ``"mean"`` | ``"sum"`` | ``"none"``.
+        reduction: ``"mean"`` | ``"sum"`` | ``"none"`` (per-sample entries, output batch size the
+            input's, as TorchRL's ``SACLoss``).
+        delay_qvalue: keep target critics (default ``True``); ``False`` bootstraps from the critics.
         deactivate_vmap: loop instead of ``torch.vmap`` over the ensemble.
         use_prioritized_weights: weight per-sample losses by ``priority_weight`` when present.
 
     Targets (``target_qvalue_network_params``) are updated from outside by ``SoftUpdate``.
     ``forward`` returns ``loss_actor``, ``loss_qvalue`` and the detached diagnostics
-    ``awr_weight`` (mean weight) and ``advantage`` (mean advantage).
+    ``awr_weight`` (mean weight) and ``advantage`` (mean advantage); with ``reduction="none"``
+    every entry is per sample and the output has the input's batch size.
     """
 
-    @dataclass
-    class _AcceptedKeys:
-        """Tensordict keys the loss reads; remap them with ``set_keys(...)``.
-
-        Attributes:
-            action: the dataset action. Defaults to ``"action"``.
-            state_action_value: the critic's output. Defaults to ``"state_action_value"``.
-            value: where the next-state value is written for the value estimator.
-                Defaults to ``"state_value"``.
-            reward, done, terminated: read under ``"next"``.
-            priority_weight: importance weights of a prioritised buffer.
-        """
-
-        action: NestedKey = "action"
-        state_action_value: NestedKey = "state_action_value"
-        value: NestedKey = "state_value"
-        reward: NestedKey = "reward"
-        done: NestedKey = "done"
-        terminated: NestedKey = "terminated"
-        priority_weight: NestedKey = "priority_weight"
+    _AcceptedKeys = ActorCriticKeys
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
-    out_keys = ["loss_actor", "loss_qvalue", "awr_weight", "advantage"]
 
     actor_network: TensorDictModule
     actor_network_params: TensorDictParams
@@ -92,6 +74,7 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         max_weight: float = 100.0,
         loss_function: str = "l2",
         reduction: str = "mean",
+        delay_qvalue: bool = True,
         deactivate_vmap: bool = False,
         use_prioritized_weights: bool | Literal["auto"] = "auto",
     ) -> None:
@@ -109,8 +92,11 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         self.reduction = reduction
         self.num_qvalue_nets = num_qvalue_nets
         self.convert_to_functional(actor_network, "actor_network", create_target_params=False)
-        self.convert_to_functional(qvalue_network, "qvalue_network", num_qvalue_nets, create_target_params=True)
+        self.delay_qvalue = delay_qvalue
+        self.convert_to_functional(qvalue_network, "qvalue_network", num_qvalue_nets, create_target_params=delay_qvalue)
         self._make_vmap()
+
+    out_keys = ["loss_actor", "loss_qvalue", "awr_weight", "advantage"]
 
     def _make_vmap(self) -> None:
         self._vmap_qvalue_networkN0 = _vmap_func(
@@ -156,6 +142,8 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         loss = self._reduce_loss(
             -weight * log_prob, tensordict=tensordict, weights=self._maybe_get_priority_weight(tensordict)
         )
+        if self.reduction == "none":
+            return loss, {"awr_weight": weight, "advantage": advantage}  # [batch] each
         return loss, {"awr_weight": weight.mean(), "advantage": advantage.mean()}
 
     def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
@@ -179,4 +167,5 @@ class AWACLoss(TDValueEstimatorMixin, LossModule):
         """Return ``loss_actor``, ``loss_qvalue`` and detached diagnostics."""
         loss_qvalue, _ = self.qvalue_loss(tensordict)
         loss_actor, metadata = self.actor_loss(tensordict)
-        return TensorDict({"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, **metadata}, batch_size=[])
+        batch_size = tensordict.batch_size if self.reduction == "none" else []
+        return TensorDict({"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, **metadata}, batch_size=batch_size)

@@ -9,15 +9,38 @@ vmapped call.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import NestedKey, TensorDictBase
 from tensordict.nn import (
     ProbabilisticTensorDictSequential,
     TensorDictSequential,
 )
 from torch import distributions as d
 from torchrl.objectives.utils import ValueEstimators, _vmap_func, dispatch_value_estimator
+
+
+@dataclass
+class ActorCriticKeys:
+    """Tensordict keys of an actor-critic loss (AWAC, Off2On); remap them with ``set_keys(...)``.
+
+    Attributes:
+        action: the dataset action. Defaults to ``"action"``.
+        state_action_value: the critic's output. Defaults to ``"state_action_value"``.
+        value: where the next-state value is written for the value estimator.
+            Defaults to ``"state_value"``.
+        reward, done, terminated: read under ``"next"``.
+        priority_weight: importance weights of a prioritised buffer.
+    """
+
+    action: NestedKey = "action"
+    state_action_value: NestedKey = "state_action_value"
+    value: NestedKey = "state_value"
+    reward: NestedKey = "reward"
+    done: NestedKey = "done"
+    terminated: NestedKey = "terminated"
+    priority_weight: NestedKey = "priority_weight"
 
 
 class TDValueEstimatorMixin:

@@ -71,7 +71,7 @@ class CalQLLoss(CQLLoss):
     ``V_mu(s)`` is read from ``tensor_keys.mc_return`` (default ``"mc_return"``, shape
     ``[batch]`` or ``[batch, 1]``): the discounted return-to-go of the dataset trajectory
     (:func:`discounted_returns_to_go`). Online transitions have no such return: give
-    them 0 (ESR_SPEC and the Cal-QL paper's online phase) or ``-inf``, which switches the
+    them 0 (docs/method.md and the Cal-QL paper's online phase) or ``-inf``, which switches the
     bound off for that sample and leaves plain CQL.
 
     Defaults follow CORL's Cal-QL: ``min_q_weight = 5`` (CORL's ``cql_alpha``) and 10

@@ -3,31 +3,46 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from numbers import Number
 from typing import Literal
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import dispatch
+from tensordict.nn import TensorDictModule, dispatch
 from tensordict.utils import NestedKey
 from torch import Tensor
+from torchrl.data import Composite
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
 from torchrl.modules.distributions.utils import rsample_and_log_prob
 from torchrl.objectives.common import LossModule
-from torchrl.objectives.utils import ValueEstimators, _cache_values, dispatch_value_estimator
+from torchrl.objectives.utils import (
+    ValueEstimators,
+    _cache_values,
+    _vmap_func,
+    dispatch_value_estimator,
+    distance_loss,
+)
 
 from torchrl_esr.modules.features import BasicFeature, FeatureKind
 from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
 
 TargetKind = Literal["independent", "min"]
+HeadInputs = Literal["own", "all"]
+NextFeatures = Literal["target", "online"]
+TermReduction = Literal["sum", "mean"]
+
+LOSS_KEYS = ("loss_sr", "loss_qvalue", "loss_actor", "loss_alpha")
+DIAGNOSTIC_KEYS = ("alpha", "entropy", "q_mean", "q_std", "q_target_mean", "sr_error")
 
 
 class ESRLoss(LossModule):
     r"""The ESR-O2O losses: successor features, Q heads on them, a SAC-style actor and temperature.
 
-    On a batch ``(s, a, r, s', terminated)`` with ``a' ~ pi(.|s')`` and ``a~ ~ pi(.|s)``:
+    On a batch ``(s, a, r, s', terminated)`` with ``a' ~ pi(.|s')`` and ``a~ ~ pi(.|s)``
+    (paper, Algorithm 1; ``docs/method.md`` section 2):
 
     .. code-block:: text
 
@@ -43,36 +58,73 @@ class ESRLoss(LossModule):
     Truncation keeps bootstrapping; only ``terminated`` stops it. ``L_q`` sees psi detached
     unless ``sr_grad_from_q=True``, so psi stays a reward-agnostic representation of the
     dynamics. The actor's gradient flows through psi and Q into ``a~`` only, never into their
-    parameters.
+    parameters. The BC term is the squared distance between the actor's sample and the
+    dataset action (TD3+BC's form).
 
-    The BC term is the squared distance between the actor's sample and the dataset action
-    (TD3+BC's form); ESR_SPEC leaves its form open.
+    The authors' released code (``docs/method.md`` section 2b) is the option set
+    ``head_inputs="all", target="min", next_features_for_q="online", term_reduction="mean"``:
+    every head j reads every psi member i, so Q is ``[heads, members, B]``; the target of
+    member i is ``r + gamma (1 - terminated) (min_j Q_bar_j(psi_i(s', a')) - alpha log pi(a'|s'))``
+    with psi_i(s', a') from the online psi network; the actor maximises
+    ``mean_i min_j Q_j(psi_i(s, a~))``; losses are means over heads, members, feature and
+    action dimensions. ``target="independent"`` with ``head_inputs="all"`` makes head j
+    bootstrap from its own target head. The released code masks no terminal states; this
+    loss keeps the termination mask (identical on tasks that never terminate, such as DMC).
 
     Args:
-        actor_network: a ``ProbabilisticActor`` (tanh-normal) reading the observation.
-        sf_network: the successor-feature ensemble, ``n`` members (or 1 for a shared psi).
-        qvalue_network: the Q heads, ``n`` of them; head ``k`` reads psi member ``k`` (or the
-            shared psi).
+        actor_network: a ``ProbabilisticActor`` (tanh-normal); it reads its own ``in_keys``.
+        sf_network: the successor features: a :class:`~torchrl_esr.modules.SuccessorFeatureEnsemble`
+            (the fast path: all members in one batched matmul per layer), or any
+            ``TensorDictModule`` reading (state, ``action``) entries and writing
+            ``tensor_keys.successor_features`` (or a list of ``num_sf_nets`` of them), expanded to
+            ``num_sf_nets`` members and evaluated by one vmapped call, as TorchRL's ``REDQLoss``.
+        qvalue_network: the Q heads: a :class:`~torchrl_esr.modules.QHeadEnsemble` (fast path) or
+            any ``TensorDictModule`` reading ``tensor_keys.successor_features`` and writing
+            ``tensor_keys.state_action_value`` (or a list of ``num_qvalue_nets`` of them).
 
     Keyword Args:
+        num_sf_nets: psi members of a plain module (``None``: ``num_qvalue_nets``; 1: one psi
+            shared by the heads). Read from the module for a ``SuccessorFeatureEnsemble``.
+        num_qvalue_nets: Q heads of a plain module (``None``: 10, the paper's ``n``). Read from
+            the module for a ``QHeadEnsemble``.
         feature: basic feature phi, a :class:`BasicFeature` or its kind (default ``"observation"``).
         target: ``"independent"`` (default) or ``"min"``.
+        head_inputs: ``"own"`` (default: head k reads psi member k, or the shared psi) or
+            ``"all"`` (every head reads every member, Q ``[heads, members, B]``; actor on the
+            mean over members of the minimum over heads).
+        next_features_for_q: where the Q target reads psi(s', a'): ``"target"`` (default, psi_bar)
+            or ``"online"`` (the online psi, without gradient).
+        term_reduction: how a sample's loss combines ensemble members and vector entries:
+            ``"sum"`` (default, the equations above) or ``"mean"`` (means over members, heads,
+            successor-feature entries and action entries of the BC term).
         backup_entropy: subtract ``alpha log pi(a'|s')`` in the Q target (default ``True``).
         sr_grad_from_q: let ``L_q`` push gradients into psi (default ``False``).
         bc_coef: weight of the behaviour-cloning term of the actor loss (default 0).
+        loss_function: the Q regression, ``"l2"`` (default), ``"l1"`` or ``"smooth_l1"``.
         alpha_init: initial temperature.
-        fixed_alpha: keep alpha at ``alpha_init`` (``loss_alpha`` is then 0 for gradients).
-        target_entropy: ``"auto"`` (``-|A|/2``, RLPD's choice) or a number.
+        min_alpha, max_alpha: bounds of the temperature (``None``: unbounded), as in ``SACLoss``.
+        fixed_alpha: keep alpha at ``alpha_init`` (``loss_alpha`` then trains nothing).
+        target_entropy: ``"auto"`` (``-target_entropy_scale * |A|``) or a number.
+        target_entropy_scale: the factor of ``"auto"`` (default 1: TorchRL's ``-|A|``; 0.5: the
+            paper's and RLPD's ``-|A|/2``).
         action_spec: used for ``"auto"`` when the actor has no spec.
-        reduction: ``"mean"`` (default), ``"sum"`` or ``"none"`` over the batch.
-        deactivate_vmap: evaluate ensemble members one by one instead of in one batched
-            call (same numbers; for checks and benchmarks).
+        delay_actor, delay_sf, delay_qvalue: keep target copies of the actor (default no), of
+            psi and of the Q heads (default yes); without one, the target is the online network.
+        separate_losses: parameters psi or the Q heads share with the actor (or Q with psi) are
+            trained only by the actor's (psi's) loss.
+        reduction: ``"mean"`` (default), ``"sum"`` or ``"none"`` over the batch. With ``"none"``
+            the output has the input's batch size and holds the ``loss_*`` entries only, unless
+            ``scalar_output_mode="non_tensor"`` (as ``SACLoss``).
+        scalar_output_mode: ``"exclude"`` or ``"non_tensor"`` (diagnostics with ``reduction="none"``).
+        deactivate_vmap: evaluate ensemble members one by one instead of in one batched or
+            vmapped call (same numbers; for checks and benchmarks).
         use_prioritized_weights: weigh per-sample losses by the replay buffer's
             ``priority_weight`` when present (``"auto"``) or never (``False``).
 
-    The ensembles are vectorised by batched matmuls over stacked member parameters
-    (:class:`~torchrl_esr.modules.EnsembleMLP`) rather than ``torch.vmap``: the same
-    arithmetic, fewer dispatches, and it compiles without vmap's randomness rules.
+    ``forward`` returns ``loss_sr`` (0 without graph once psi is frozen), ``loss_qvalue``,
+    ``loss_actor``, ``loss_alpha`` and detached diagnostics. :meth:`sr_loss`,
+    :meth:`qvalue_loss`, :meth:`actor_loss` and :meth:`alpha_loss` compute one term each, with
+    their own action samples, for updates that step the networks one after the other.
 
     Examples:
         >>> from torchrl_esr.modules import make_esr_networks, specs_from_dims
@@ -94,14 +146,18 @@ class ESRLoss(LossModule):
         """Tensordict keys the loss reads and writes; remap them with ``set_keys``.
 
         Attributes:
-            observation: observation (and ``("next", observation)``). Defaults to ``"observation"``.
-            action: the dataset action. Defaults to ``"action"``.
+            observation: the observation phi is computed from (and ``("next", observation)``).
+                Defaults to ``"observation"``. The networks read their own ``in_keys``.
+            action: the dataset action, and where sampled actions are written for psi.
+                Defaults to ``"action"``.
             reward: reward, read under ``"next"``. Defaults to ``"reward"``.
             done: done flag, read under ``"next"``. Defaults to ``"done"``.
             terminated: termination flag, read under ``"next"``. Defaults to ``"terminated"``.
             value: next-state value handed to the value estimator. Defaults to ``"state_value"``.
             priority: where the per-sample TD error is written. Defaults to ``"td_error"``.
             priority_weight: importance weights of a prioritised buffer. Defaults to ``"priority_weight"``.
+            successor_features: psi's output, the Q heads' input. Defaults to ``"successor_features"``.
+            state_action_value: the Q heads' output. Defaults to ``"state_action_value"``.
         """
 
         observation: NestedKey = "observation"
@@ -112,27 +168,17 @@ class ESRLoss(LossModule):
         value: NestedKey = "state_value"
         priority: NestedKey = "td_error"
         priority_weight: NestedKey = "priority_weight"
+        successor_features: NestedKey = "successor_features"
+        state_action_value: NestedKey = "state_action_value"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
     default_value_estimator = ValueEstimators.TD0
     SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0,)
-    out_keys = [
-        "loss_sr",
-        "loss_qvalue",
-        "loss_actor",
-        "loss_alpha",
-        "alpha",
-        "entropy",
-        "q_mean",
-        "q_std",
-        "q_target_mean",
-        "sr_error",
-    ]
 
     actor_network: ProbabilisticActor
-    sf_network: SuccessorFeatureEnsemble
-    qvalue_network: QHeadEnsemble
+    sf_network: TensorDictModule
+    qvalue_network: TensorDictModule
     actor_network_params: TensorDictParams
     sf_network_params: TensorDictParams
     qvalue_network_params: TensorDictParams
@@ -143,46 +189,93 @@ class ESRLoss(LossModule):
     def __init__(
         self,
         actor_network: ProbabilisticActor,
-        sf_network: SuccessorFeatureEnsemble,
-        qvalue_network: QHeadEnsemble,
+        sf_network: TensorDictModule | list[TensorDictModule],
+        qvalue_network: TensorDictModule | list[TensorDictModule],
         *,
+        num_sf_nets: int | None = None,
+        num_qvalue_nets: int | None = None,
         feature: BasicFeature | FeatureKind = "observation",
         target: TargetKind = "independent",
+        head_inputs: HeadInputs = "own",
+        next_features_for_q: NextFeatures = "target",
+        term_reduction: TermReduction = "sum",
         backup_entropy: bool = True,
         sr_grad_from_q: bool = False,
         bc_coef: float = 0.0,
+        loss_function: str = "l2",
         alpha_init: float = 1.0,
+        min_alpha: float | None = None,
+        max_alpha: float | None = None,
         fixed_alpha: bool = False,
         target_entropy: str | Number = "auto",
+        target_entropy_scale: float = 1.0,
         action_spec=None,
+        delay_actor: bool = False,
+        delay_sf: bool = True,
+        delay_qvalue: bool = True,
+        separate_losses: bool = False,
         reduction: str = "mean",
+        scalar_output_mode: str | None = None,
         deactivate_vmap: bool = False,
         use_prioritized_weights: bool | Literal["auto"] = "auto",
     ):
-        super().__init__()
-        if target not in ("independent", "min"):
-            raise ValueError(f"target must be 'independent' or 'min', got {target!r}.")
-        if sf_network.num_members not in (1, qvalue_network.num_members):
-            raise ValueError(
-                f"The successor-feature ensemble has {sf_network.num_members} members and the Q heads "
-                f"{qvalue_network.num_members}: use one psi per head, or a single psi shared by all heads."
-            )
+        for name, value, choices in (
+            ("target", target, ("independent", "min")),
+            ("head_inputs", head_inputs, ("own", "all")),
+            ("next_features_for_q", next_features_for_q, ("target", "online")),
+            ("term_reduction", term_reduction, ("sum", "mean")),
+            ("scalar_output_mode", scalar_output_mode, (None, "exclude", "non_tensor")),
+        ):
+            if value not in choices:
+                raise ValueError(f"{name} must be one of {choices}, got {value!r}.")
         if alpha_init <= 0:
             raise ValueError(f"alpha_init must be positive, got {alpha_init}.")
+        if max_alpha is not None and min_alpha is not None and max_alpha < min_alpha:
+            raise ValueError(f"max_alpha ({max_alpha}) must be >= min_alpha ({min_alpha}).")
+        super().__init__()
+        self._in_keys = None
+        self._out_keys = None
         self.feature = feature if isinstance(feature, BasicFeature) else BasicFeature(feature)
         self.target = target
+        self.head_inputs = head_inputs
+        self.next_features_for_q = next_features_for_q
+        self.term_reduction = term_reduction
         self.backup_entropy = backup_entropy
         self.sr_grad_from_q = sr_grad_from_q
         self.bc_coef = bc_coef
+        self.loss_function = loss_function
         self.reduction = reduction
         self.use_prioritized_weights = use_prioritized_weights
         self.sr_frozen = False
-        self._in_keys = None
+        self.delay_actor, self.delay_sf, self.delay_qvalue = delay_actor, delay_sf, delay_qvalue
 
-        self.convert_to_functional(actor_network, "actor_network")
-        self.convert_to_functional(sf_network, "sf_network", create_target_params=True)
-        self.convert_to_functional(qvalue_network, "qvalue_network", create_target_params=True)
-        self.num_members = qvalue_network.num_members
+        self._batched_sf = isinstance(sf_network, SuccessorFeatureEnsemble)
+        self._batched_q = isinstance(qvalue_network, QHeadEnsemble)
+        self.num_members = _ensemble_size(qvalue_network, num_qvalue_nets, "num_qvalue_nets", default=10)
+        self.num_sf_members = _ensemble_size(sf_network, num_sf_nets, "num_sf_nets", default=self.num_members)
+        if head_inputs == "own" and self.num_sf_members not in (1, self.num_members):
+            raise ValueError(
+                f"The successor-feature ensemble has {self.num_sf_members} members and the Q heads "
+                f"{self.num_members}: use one psi per head, or a single psi shared by all heads."
+            )
+
+        self.convert_to_functional(actor_network, "actor_network", create_target_params=delay_actor)
+        actor_params = list(actor_network.parameters()) if separate_losses else None
+        self.convert_to_functional(
+            sf_network,
+            "sf_network",
+            None if self._batched_sf else self.num_sf_members,
+            create_target_params=delay_sf,
+            compare_against=actor_params,
+        )
+        sf_params = [p for net in _as_list(sf_network) for p in net.parameters()] if separate_losses else []
+        self.convert_to_functional(
+            qvalue_network,
+            "qvalue_network",
+            None if self._batched_q else self.num_members,
+            create_target_params=delay_qvalue,
+            compare_against=actor_params + sf_params if separate_losses else None,
+        )
         self.deactivate_vmap = deactivate_vmap
 
         self.fixed_alpha = fixed_alpha
@@ -191,22 +284,52 @@ class ESRLoss(LossModule):
             self.register_buffer("log_alpha", log_alpha)
         else:
             self.register_parameter("log_alpha", torch.nn.Parameter(log_alpha))
+        self.min_log_alpha = None if min_alpha is None else math.log(min_alpha)
+        self.max_log_alpha = None if max_alpha is None else math.log(max_alpha)
         self._target_entropy = target_entropy
+        self.target_entropy_scale = target_entropy_scale
         self._action_spec = action_spec
+
+        if reduction == "none" and scalar_output_mode is None:
+            warnings.warn(
+                "ESRLoss with reduction='none' leaves the scalar diagnostics (alpha, entropy, q_mean, ...) out of "
+                "its output, as SACLoss does. Pass scalar_output_mode='exclude' to silence this warning or "
+                "'non_tensor' to keep them as non-tensor entries.",
+                category=UserWarning,
+                stacklevel=2,
+            )
+            scalar_output_mode = "exclude"
+        self.scalar_output_mode = scalar_output_mode
 
     # ------------------------------------------------------------------ configuration
     @property
     def deactivate_vmap(self) -> bool:
-        return not self.sf_network.vectorized
+        return self._deactivate_vmap
 
     @deactivate_vmap.setter
     def deactivate_vmap(self, value: bool) -> None:
-        self.sf_network.vectorized = not value
-        self.qvalue_network.vectorized = not value
+        self._deactivate_vmap = value
+        for network in (self.sf_network, self.qvalue_network):
+            if isinstance(network, (SuccessorFeatureEnsemble, QHeadEnsemble)):
+                network.vectorized = not value
+        self._make_vmap()
+
+    def _make_vmap(self) -> None:
+        kwargs = {"randomness": self.vmap_randomness, "pseudo_vmap": self._deactivate_vmap}
+        self._vmap_sf_networkN0 = _vmap_func(self.sf_network, (None, 0), **kwargs)
+        self._vmap_qvalue_networkN0 = _vmap_func(self.qvalue_network, (None, 0), **kwargs)
+        self._vmap_qvalue_network00 = _vmap_func(self.qvalue_network, (0, 0), **kwargs)
+
+    @property
+    def _alpha(self) -> Tensor:
+        if self.min_log_alpha is not None or self.max_log_alpha is not None:
+            self.log_alpha.data.clamp_(self.min_log_alpha, self.max_log_alpha)
+        return self.log_alpha.detach().exp()
 
     @property
     def alpha(self) -> Tensor:
-        return self.log_alpha.detach().exp()
+        """The temperature, detached (clamped to ``[min_alpha, max_alpha]``)."""
+        return self._alpha
 
     @property
     def target_entropy(self) -> float:
@@ -215,19 +338,23 @@ class ESRLoss(LossModule):
         spec = self._action_spec if self._action_spec is not None else getattr(self.actor_network, "spec", None)
         if spec is None:
             raise RuntimeError("target_entropy='auto' needs the action spec: pass action_spec= or a number.")
-        if "action" in getattr(spec, "keys", lambda: ())():
-            spec = spec["action"]
-        return -spec.shape[-1] / 2
+        if isinstance(spec, Composite):  # the actor's spec: its sample key is the action
+            keys = spec.keys(True)
+            spec = spec[
+                self.tensor_keys.action if self.tensor_keys.action in keys else self.actor_network.dist_sample_keys[0]
+            ]
+        return -self.target_entropy_scale * spec.shape[-1]
 
     def freeze_successor_features(self) -> None:
-        """Fine-tuning mode: psi gets no loss, no gradient, and its targets equal psi.
+        """Fine-tuning mode: psi gets no gradient, ``loss_sr`` is 0, and its targets equal psi.
 
         Build the optimiser after calling this (from ``p for p in loss.parameters() if
         p.requires_grad``) so that it holds no state for psi.
         """
         for p in self.sf_network_params.parameters():
             p.requires_grad_(False)
-        self.target_sf_network_params.data.copy_(self.sf_network_params.data)
+        if self.delay_sf:
+            self.target_sf_network_params.data.copy_(self.sf_network_params.data)
         self.sr_frozen = True
 
     def unfreeze_successor_features(self) -> None:
@@ -247,10 +374,16 @@ class ESRLoss(LossModule):
         self._set_in_keys()
 
     def make_value_estimator(self, value_type: ValueEstimators = None, **hyperparams):
-        """TD(0) targets (``gamma`` defaults to 0.99); the next value is computed by the loss."""
+        """TD(0) targets (``gamma`` defaults to 0.99), or a ``ValueEstimatorBase`` instance or class.
+
+        The next value is computed by the loss and handed to ``value_estimate(..., next_value=...)``.
+        """
+        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
+        if value_type is None:
+            return self
         dispatch_value_estimator(
             self,
-            value_type if value_type is not None else self.default_value_estimator,
+            value_type,
             supported=self.SUPPORTED_VALUE_ESTIMATORS,
             tensor_keys={
                 "value": self.tensor_keys.value,
@@ -259,19 +392,30 @@ class ESRLoss(LossModule):
                 "terminated": self.tensor_keys.terminated,
             },
             value_network=None,
-            **hyperparams,
+            **hp,
         )
+        return self
 
     def _set_in_keys(self):
         keys = self.tensor_keys
-        self._in_keys = [
+        state_keys = [
+            *self.actor_network.in_keys,
+            *self._sf_state_keys,
+            *self._q_extra_keys,
             keys.observation,
-            keys.action,
-            ("next", keys.observation),
-            ("next", keys.reward),
-            ("next", keys.done),
-            ("next", keys.terminated),
         ]
+        self._in_keys = list(
+            dict.fromkeys(
+                [
+                    keys.action,
+                    *state_keys,
+                    *[("next", key) for key in state_keys],
+                    ("next", keys.reward),
+                    ("next", keys.done),
+                    ("next", keys.terminated),
+                ]
+            )
+        )
 
     @property
     def in_keys(self):
@@ -282,6 +426,26 @@ class ESRLoss(LossModule):
     @in_keys.setter
     def in_keys(self, values):
         self._in_keys = values
+
+    @property
+    def out_keys(self):
+        if self._out_keys is not None:
+            return self._out_keys
+        if self.reduction == "none" and self.scalar_output_mode != "non_tensor":
+            return list(LOSS_KEYS)
+        return [*LOSS_KEYS, *DIAGNOSTIC_KEYS]
+
+    @out_keys.setter
+    def out_keys(self, values):
+        self._out_keys = values
+
+    @property
+    def _sf_state_keys(self) -> list[NestedKey]:
+        return [key for key in self.sf_network.in_keys if key != self.tensor_keys.action]
+
+    @property
+    def _q_extra_keys(self) -> list[NestedKey]:
+        return [key for key in self.qvalue_network.in_keys if key != self.tensor_keys.successor_features]
 
     # ------------------------------------------------------------------ network calls
     @property
@@ -294,102 +458,216 @@ class ESRLoss(LossModule):
     def _detached_qvalue_params(self):
         return self.qvalue_network_params.detach()
 
-    def _psi(self, params: TensorDictBase, observation: Tensor, action: Tensor) -> Tensor:
-        return self.sf_network.features(observation, action, params)  # [m, B, d]
+    def _sf_input(self, tensordict: TensorDictBase, action: Tensor) -> TensorDictBase:
+        """psi's inputs: its state entries from ``tensordict`` and ``action`` under ``tensor_keys.action``."""
+        return tensordict.select(*self._sf_state_keys, strict=False).set(self.tensor_keys.action, action)
 
-    def _q(self, params: TensorDictBase, psi: Tensor) -> Tensor:
-        return self.qvalue_network.values(psi, params)  # [n, B, 1]
+    def _psi(self, sf_input: TensorDictBase, params: TensorDictBase) -> Tensor:
+        """psi_k for every member: ``[*B] -> [m, *B, d]``."""
+        if self._batched_sf:
+            return self.sf_network.features(*(sf_input.get(key) for key in self.sf_network.in_keys), params=params)
+        out = self._vmap_sf_networkN0(sf_input.select(*self.sf_network.in_keys), params)  # [m, *B]
+        return out.get(self.tensor_keys.successor_features)
 
-    def _sample_actions(self, observation: Tensor) -> tuple[Tensor, Tensor]:
-        actor_input = TensorDict({self.actor_network.in_keys[0]: observation}, observation.shape[:-1])
+    def _q(self, psi: Tensor, tensordict: TensorDictBase, params: TensorDictBase) -> Tensor:
+        """Q heads on psi ``[m, *B, d]``: ``[n, *B]`` (own member) or ``[n, m, *B]`` (every member)."""
+        if self.head_inputs == "all":
+            psi = psi.unsqueeze(0)  # [1, m, *B, d]: one input shared by the heads
+        if self._batched_q:
+            return self.qvalue_network.values(psi, params).squeeze(-1)
+        shared = psi.shape[0] == 1
+        inputs = psi[0] if shared else psi  # [*b, d]
+        q_input = tensordict.select(*self._q_extra_keys, strict=False)
+        q_input = (
+            q_input.expand(*inputs.shape[:-1]).clone(False) if q_input.batch_size != inputs.shape[:-1] else q_input
+        )
+        q_input.set(self.tensor_keys.successor_features, inputs)
+        vmapped = self._vmap_qvalue_networkN0 if shared else self._vmap_qvalue_network00
+        return vmapped(q_input, params).get(self.tensor_keys.state_action_value).squeeze(-1)  # [n, *b]
+
+    def _actor_input(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return tensordict.select(*self.actor_network.in_keys)
+
+    def _sample_actions(self, actor_input: TensorDictBase) -> tuple[Tensor, Tensor]:
         with set_exploration_type(ExplorationType.RANDOM):
             dist = self.actor_network.get_dist(actor_input)  # the module holds the live parameters
-        action, log_prob = rsample_and_log_prob(dist)
-        return action, log_prob  # [2B, A], [2B]
+        return rsample_and_log_prob(dist)  # [*B, A], [*B]
+
+    def _reduce_members(self, value: Tensor, dims: int) -> Tensor:
+        """Combine the ``dims`` leading ensemble dimensions of a per-sample term (``term_reduction``)."""
+        flat = value.flatten(0, dims - 1) if dims > 1 else value
+        return flat.sum(0) if self.term_reduction == "sum" else flat.mean(0)
+
+    # ------------------------------------------------------------------ terms
+    def _successor_features(
+        self, tensordict: TensorDictBase, next_action: Tensor, *, with_target: bool = True
+    ) -> tuple[Tensor, Tensor, Tensor | None]:
+        """psi(s, a) (online), psi(s', a') for the Q target and psi_bar(s', a') for psi's own target.
+
+        All ``[m, *B, d]``; the last two carry no gradient. With psi frozen, or with the Q target
+        on the online psi, psi(s, a) and psi(s', a') are one call on the stacked inputs.
+        """
+        sf_input = self._sf_input(tensordict, tensordict.get(self.tensor_keys.action))
+        next_sf_input = self._sf_input(tensordict.get("next"), next_action)
+        if self.sr_frozen:
+            with torch.no_grad():
+                both = self._psi(torch.cat([sf_input, next_sf_input], 0), self.sf_network_params)  # [m, 2B, d]
+            psi, next_psi = both.chunk(2, dim=1)
+            return psi, next_psi, next_psi
+        if self.next_features_for_q == "online":
+            psi, next_psi = self._psi(torch.cat([sf_input, next_sf_input], 0), self.sf_network_params).chunk(2, dim=1)
+            next_psi = next_psi.detach()  # [m, B, d]
+        else:
+            psi = self._psi(sf_input, self.sf_network_params)  # [m, B, d]
+            next_psi = None
+        next_psi_bar = None
+        if with_target or next_psi is None:
+            with torch.no_grad():
+                next_psi_bar = self._psi(next_sf_input, self.target_sf_network_params)  # [m, B, d]
+        return psi, (next_psi_bar if next_psi is None else next_psi), next_psi_bar
+
+    def _sr_terms(self, tensordict: TensorDictBase, psi: Tensor, next_psi_bar: Tensor) -> tuple[Tensor, Tensor]:
+        """Per-sample ``L_sr`` ``[B]`` (0 when frozen) and the mean squared error per entry."""
+        keys = self.tensor_keys
+        next_td = tensordict.get("next")
+        with torch.no_grad():
+            phi = self.feature(
+                tensordict.get(keys.observation), tensordict.get(keys.action), next_td.get(keys.observation)
+            )  # [B, d]
+            not_terminated = (~next_td.get(keys.terminated)).to(next_psi_bar.dtype)  # [B, 1]
+            target_psi = phi + self.value_estimator.gamma * not_terminated * next_psi_bar  # [m, B, d]
+        squared = (psi - target_psi).pow(2)  # [m, B, d]
+        if self.term_reduction == "sum":
+            per_member = squared.sum(-1)  # [m, B]
+            loss = per_member.sum(0)  # [B]
+        else:
+            per_member = squared.mean(-1)  # [m, B]
+            loss = per_member.mean(0)  # [B]
+        sr_error = squared.detach().sum(-1).mean() / psi.shape[-1]
+        return (torch.zeros_like(loss) if self.sr_frozen else loss), sr_error
+
+    def _q_target(self, tensordict: TensorDictBase, next_psi: Tensor, next_log_prob: Tensor) -> Tensor:
+        """``y_q``: ``[n, B]`` (own member) or ``[n, m, B]`` (every member), without gradient."""
+        with torch.no_grad():
+            next_q = self._q(next_psi, tensordict.get("next"), self.target_qvalue_network_params)  # [n, (m,) B]
+            if self.target == "min":
+                next_q = next_q.min(0, keepdim=True).values.expand_as(next_q)
+            if self.backup_entropy:
+                next_q = next_q - self._alpha * next_log_prob
+            keys = self.tensor_keys
+            step = tensordict.select(*[("next", key) for key in (keys.reward, keys.done, keys.terminated)])
+            target = self.value_estimator.value_estimate(
+                step.expand(*next_q.shape), next_value=next_q.unsqueeze(-1)
+            )  # [n, (m,) B, 1]
+        return target.squeeze(-1)
+
+    def _qvalue_terms(
+        self, tensordict: TensorDictBase, psi: Tensor, next_psi: Tensor, next_log_prob: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """Per-sample ``L_q`` ``[B]``, Q and its target (``[n, (m,) B]``); writes the priority."""
+        target_q = self._q_target(tensordict, next_psi, next_log_prob)
+        q = self._q(psi if self.sr_grad_from_q else psi.detach(), tensordict, self.qvalue_network_params)
+        ensemble_dims = q.ndim - tensordict.ndim
+        loss = self._reduce_members(distance_loss(q, target_q, loss_function=self.loss_function), ensemble_dims)
+        td_error = (q - target_q).detach().abs().flatten(0, ensemble_dims - 1).max(0).values  # [B]
+        tensordict.set(self.tensor_keys.priority, td_error)
+        return loss, q, target_q
+
+    def _actor_terms(self, tensordict: TensorDictBase, action_pi: Tensor, log_prob_pi: Tensor) -> Tensor:
+        """Per-sample ``L_actor`` ``[B]``: gradients reach psi and Q through ``a~`` only."""
+        psi_pi = self._psi(self._sf_input(tensordict, action_pi), self._detached_sf_params)  # [m, B, d]
+        q_pi = self._q(psi_pi, tensordict, self._detached_qvalue_params).min(0).values  # [(m,) B]
+        if self.head_inputs == "all":
+            q_pi = q_pi.mean(0)  # [B]: mean over members of the min over heads
+        loss = self._alpha * log_prob_pi - q_pi
+        if self.bc_coef:
+            bc = (action_pi - tensordict.get(self.tensor_keys.action)).pow(2)  # [B, A]
+            loss = loss + self.bc_coef * (bc.sum(-1) if self.term_reduction == "sum" else bc.mean(-1))
+        return loss
+
+    def _alpha_terms(self, log_prob: Tensor) -> Tensor:
+        return -self.log_alpha.exp() * (log_prob.detach() + self.target_entropy)  # [B]
+
+    def _reduce(self, loss: Tensor, tensordict: TensorDictBase) -> Tensor:
+        return self._reduce_loss(loss, tensordict, weights=self._maybe_get_priority_weight(tensordict))
 
     # ------------------------------------------------------------------ the losses
+    def sr_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
+        """``L_sr`` alone, with its own ``a' ~ pi(.|s')``; metadata: ``sr_error``."""
+        next_action, _ = self._sample_actions(self._actor_input(tensordict.get("next")))
+        psi, _, next_psi_bar = self._successor_features(tensordict, next_action)
+        loss, sr_error = self._sr_terms(tensordict, psi, next_psi_bar)
+        return self._reduce(loss, tensordict), {"sr_error": sr_error}
+
+    def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
+        """``L_q`` alone, with its own ``a' ~ pi(.|s')``; writes the priority; metadata: Q and its target."""
+        next_action, next_log_prob = self._sample_actions(self._actor_input(tensordict.get("next")))
+        psi, next_psi, _ = self._successor_features(tensordict, next_action, with_target=False)
+        loss, q, target_q = self._qvalue_terms(tensordict, psi, next_psi, next_log_prob)
+        return self._reduce(loss, tensordict), {"q": q.detach(), "target_q": target_q}
+
+    def actor_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
+        """``L_actor`` alone, with its own ``a~ ~ pi(.|s)``; metadata: ``log_prob`` of ``a~`` (detached)."""
+        action_pi, log_prob_pi = self._sample_actions(self._actor_input(tensordict))
+        loss = self._actor_terms(tensordict, action_pi, log_prob_pi)
+        return self._reduce(loss, tensordict), {"log_prob": log_prob_pi.detach()}
+
+    def alpha_loss(self, log_prob: Tensor) -> Tensor:
+        """Per-sample ``L_alpha`` for the actor's log-probabilities (unreduced, as ``SACLoss.alpha_loss``)."""
+        return self._alpha_terms(log_prob)
+
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        keys = self.tensor_keys
-        observation = tensordict.get(keys.observation)  # [B, o]
-        action = tensordict.get(keys.action)  # [B, A]
-        next_observation = tensordict.get(("next", keys.observation))  # [B, o]
-
-        sampled, log_prob = self._sample_actions(torch.cat([observation, next_observation], 0))
+        sampled, log_prob = self._sample_actions(
+            torch.cat([self._actor_input(tensordict), self._actor_input(tensordict.get("next"))], 0)
+        )  # [2B, A], [2B]
         action_pi, next_action = sampled.chunk(2)  # [B, A] each
         log_prob_pi, next_log_prob = log_prob.chunk(2)  # [B] each
 
-        psi, next_psi = self._successor_features(observation, action, next_observation, next_action)
-        phi = self.feature(observation, action, next_observation)  # [B, d]
-        target_psi, target_q = self._targets(tensordict, phi, next_psi, next_log_prob)
-        q = self._q(self.qvalue_network_params, psi if self.sr_grad_from_q else psi.detach())  # [n, B, 1]
+        psi, next_psi, next_psi_bar = self._successor_features(tensordict, next_action)
+        loss_sr, sr_error = self._sr_terms(tensordict, psi, next_psi_bar)
+        loss_qvalue, q, target_q = self._qvalue_terms(tensordict, psi, next_psi, next_log_prob)
+        losses = {
+            "loss_sr": loss_sr,
+            "loss_qvalue": loss_qvalue,
+            "loss_actor": self._actor_terms(tensordict, action_pi, log_prob_pi),
+            "loss_alpha": self._alpha_terms(log_prob_pi),
+        }
+        out = {name: self._reduce(value, tensordict) for name, value in losses.items()}
+        q_detached = q.detach()  # [n, (m,) B]
+        diagnostics = {
+            "alpha": self._alpha,
+            "entropy": -log_prob_pi.detach().mean(),
+            "q_mean": q_detached.mean(),
+            "q_std": q_detached.std(0).mean() if self.num_members > 1 else torch.zeros(()),
+            "q_target_mean": target_q.mean(),
+            "sr_error": sr_error,
+        }
+        if self.reduction != "none":
+            return TensorDict({**out, **diagnostics}, batch_size=[])
+        td_out = TensorDict(out, batch_size=tensordict.batch_size)
+        if self.scalar_output_mode == "non_tensor":
+            for name, value in diagnostics.items():
+                td_out.set_non_tensor(name, value)
+        return td_out
 
-        sr_sq_error = (psi - target_psi).pow(2).sum(-1)  # [m, B]
-        loss_sr = sr_sq_error.sum(0)  # [B]
-        q_error = (q - target_q).squeeze(-1)  # [n, B]
-        loss_qvalue = q_error.pow(2).sum(0)  # [B]
-        loss_actor = self._actor_loss(observation, action, action_pi, log_prob_pi)  # [B]
-        loss_alpha = -self.log_alpha.exp() * (log_prob_pi.detach() + self.target_entropy)  # [B]
 
-        tensordict.set(keys.priority, q_error.detach().abs().max(0).values)
-        weights = self._maybe_get_priority_weight(tensordict)
-        losses = {"loss_qvalue": loss_qvalue, "loss_actor": loss_actor, "loss_alpha": loss_alpha}
-        if not self.sr_frozen:
-            losses = {"loss_sr": loss_sr, **losses}
-        out = {name: self._reduce_loss(value, tensordict, weights=weights) for name, value in losses.items()}
-        q_detached = q.detach().squeeze(-1)  # [n, B]
-        out.update(
-            alpha=self.alpha,
-            entropy=-log_prob_pi.detach().mean(),
-            q_mean=q_detached.mean(),
-            q_std=q_detached.std(0).mean() if self.num_members > 1 else torch.zeros(()),
-            q_target_mean=target_q.mean(),
-            sr_error=sr_sq_error.detach().mean() / psi.shape[-1],
-        )
-        return TensorDict(out, batch_size=[])
+def _as_list(network) -> list:
+    return list(network) if isinstance(network, (list, tuple)) else [network]
 
-    def _successor_features(
-        self, observation: Tensor, action: Tensor, next_observation: Tensor, next_action: Tensor
-    ) -> tuple[Tensor, Tensor]:
-        """psi(s, a) (online) and psi_bar(s', a') (target, no gradient), both ``[m, B, d]``.
 
-        With psi frozen both come from the same parameters and need no gradient, so they
-        are one call on the stacked inputs.
-        """
-        if self.sr_frozen:
-            with torch.no_grad():
-                both = self._psi(
-                    self.sf_network_params, torch.cat([observation, next_observation]), torch.cat([action, next_action])
-                )  # [m, 2B, d]
-            return both.chunk(2, dim=1)
-        psi = self._psi(self.sf_network_params, observation, action)  # [m, B, d]
-        with torch.no_grad():
-            next_psi = self._psi(self.target_sf_network_params, next_observation, next_action)  # [m, B, d]
-        return psi, next_psi
-
-    def _targets(
-        self, tensordict: TensorDictBase, phi: Tensor, next_psi: Tensor, next_log_prob: Tensor
-    ) -> tuple[Tensor, Tensor]:
-        """TD targets ``y_psi [m, B, d]`` and ``y_q [n, B, 1]`` from psi_bar(s', a'), without gradients."""
-        with torch.no_grad():
-            next_q = self._q(self.target_qvalue_network_params, next_psi)  # [n, B, 1]
-            if self.target == "min":
-                next_q = next_q.min(0, keepdim=True).values.expand_as(next_q)  # [n, B, 1]
-            if self.backup_entropy:
-                next_q = next_q - self.alpha * next_log_prob.unsqueeze(-1)  # [n, B, 1]
-            keys = self.tensor_keys
-            step = tensordict.select(*[("next", key) for key in (keys.reward, keys.done, keys.terminated)])
-            target_q = self.value_estimator.value_estimate(
-                step.expand(next_q.shape[0], *step.batch_size), next_value=next_q
-            )  # [n, B, 1]
-            not_terminated = (~tensordict.get(("next", self.tensor_keys.terminated))).to(next_psi.dtype)  # [B, 1]
-            target_psi = phi + self.value_estimator.gamma * not_terminated * next_psi  # [m, B, d]
-        return target_psi, target_q
-
-    def _actor_loss(self, observation: Tensor, action: Tensor, action_pi: Tensor, log_prob_pi: Tensor) -> Tensor:
-        psi_pi = self._psi(self._detached_sf_params, observation, action_pi)  # [m, B, d]
-        q_pi = self._q(self._detached_qvalue_params, psi_pi).squeeze(-1)  # [n, B]
-        loss = self.alpha * log_prob_pi - q_pi.min(0).values  # [B]
-        if self.bc_coef:
-            loss = loss + self.bc_coef * (action_pi - action).pow(2).sum(-1)
-        return loss
+def _ensemble_size(network, requested: int | None, name: str, *, default: int) -> int:
+    """Members of a batched ensemble (its own), of a list of modules (its length), or ``requested``."""
+    own = (
+        getattr(network, "num_members", None)
+        if isinstance(network, (SuccessorFeatureEnsemble, QHeadEnsemble))
+        else None
+    )
+    if isinstance(network, (list, tuple)):
+        own = len(network)
+    if own is not None and requested is not None and requested != own:
+        raise ValueError(f"{name}={requested} but the network given has {own} members.")
+    size = own if own is not None else (requested if requested is not None else default)
+    if size < 1:
+        raise ValueError(f"{name} must be >= 1, got {size}.")
+    return size

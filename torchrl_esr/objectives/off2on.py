@@ -25,6 +25,7 @@ from torchrl.objectives.common import LossModule
 from torchrl.objectives.utils import _vmap_func, distance_loss
 
 from torchrl_esr.objectives.baseline_utils import (
+    ActorCriticKeys,
     TDValueEstimatorMixin,
     actor_params_module,
     check_probabilistic_actor,
@@ -56,34 +57,20 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
 
     Keyword Args:
         num_members: N (Off2On: 5).
-        alpha_init, fixed_alpha, target_entropy: SAC's temperature (``"auto"``: -|A|).
+        alpha_init, fixed_alpha, target_entropy: SAC's temperature (``"auto"``:
+            ``-target_entropy_scale * |A|``, with ``target_entropy_scale`` 1 by default: SACLoss's -|A|).
+        min_alpha, max_alpha: bounds of the temperature (``None``: unbounded), as in ``SACLoss``.
         loss_function: critic regression loss (default ``"l2"``, as the reference code).
-        reduction, deactivate_vmap, use_prioritized_weights: as in TorchRL losses.
+        delay_qvalue: keep target critics (default ``True``); ``False`` bootstraps from the critics.
+        reduction: ``"mean"``, ``"sum"`` or ``"none"`` (per-sample losses with the input's batch
+            size, diagnostics left out, as ``SACLoss``).
+        deactivate_vmap, use_prioritized_weights: as in TorchRL losses.
     """
 
-    @dataclass
-    class _AcceptedKeys:
-        """Tensordict keys the loss reads; remap them with ``set_keys(...)``.
-
-        Attributes:
-            action: the dataset action. Defaults to ``"action"``.
-            state_action_value: the critic's output. Defaults to ``"state_action_value"``.
-            value: where the next-state value is written for the value estimator.
-            reward, done, terminated: read under ``"next"``.
-            priority_weight: importance weights of a prioritised buffer.
-        """
-
-        action: NestedKey = "action"
-        state_action_value: NestedKey = "state_action_value"
-        value: NestedKey = "state_value"
-        reward: NestedKey = "reward"
-        done: NestedKey = "done"
-        terminated: NestedKey = "terminated"
-        priority_weight: NestedKey = "priority_weight"
+    _AcceptedKeys = ActorCriticKeys
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
-    out_keys = ["loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy"]
 
     actor_network: TensorDictModule
     actor_network_params: TensorDictParams
@@ -101,7 +88,11 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
         alpha_init: float = 1.0,
         fixed_alpha: bool = False,
         target_entropy: float | Literal["auto"] = "auto",
+        target_entropy_scale: float = 1.0,
+        min_alpha: float | None = None,
+        max_alpha: float | None = None,
         loss_function: str = "l2",
+        delay_qvalue: bool = True,
         reduction: str = "mean",
         deactivate_vmap: bool = False,
         use_prioritized_weights: bool | Literal["auto"] = "auto",
@@ -125,21 +116,29 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
         self.loss_function = loss_function
         self.reduction = reduction
         self.convert_to_functional(actor_network, "actor_network", num_members, create_target_params=False)
-        self.convert_to_functional(qvalue_network, "qvalue_network", 2 * num_members, create_target_params=True)
+        self.delay_qvalue = delay_qvalue
+        self.convert_to_functional(qvalue_network, "qvalue_network", 2 * num_members, create_target_params=delay_qvalue)
         if target_entropy == "auto":
             spec = getattr(first_actor, "spec", None)
             if spec is None:
                 raise ValueError("target_entropy='auto' needs the actor's action spec; pass target_entropy=-|A|.")
             if isinstance(spec, Composite):
                 spec = spec[self.tensor_keys.action]
-            target_entropy = -float(spec.shape[-1])
+            target_entropy = -target_entropy_scale * float(spec.shape[-1])
         self.register_buffer("target_entropy", torch.tensor(float(target_entropy)))
         log_alpha = torch.tensor(math.log(alpha_init))
         if fixed_alpha:
             self.register_buffer("log_alpha", log_alpha)
         else:
             self.log_alpha = torch.nn.Parameter(log_alpha)
+        self.min_log_alpha = None if min_alpha is None else math.log(min_alpha)
+        self.max_log_alpha = None if max_alpha is None else math.log(max_alpha)
         self._make_vmap()
+
+    @property
+    def out_keys(self) -> list[str]:
+        losses = ["loss_actor", "loss_qvalue", "loss_alpha"]
+        return losses if self.reduction == "none" else [*losses, "alpha", "entropy"]
 
     def _make_vmap(self) -> None:
         self._actor_dist = make_vmapped_dist(self.actor_network, self.deactivate_vmap)
@@ -149,6 +148,8 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
 
     @property
     def _alpha(self) -> torch.Tensor:
+        if self.min_log_alpha is not None or self.max_log_alpha is not None:
+            self.log_alpha.data.clamp_(self.min_log_alpha, self.max_log_alpha)
         return self.log_alpha.detach().exp()
 
     @property
@@ -203,9 +204,10 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
         loss = self._reduce_loss(loss, tensordict=tensordict, weights=self._maybe_get_priority_weight(tensordict))
         return loss, {"log_prob": log_prob.detach()}
 
-    def alpha_loss(self, log_prob: torch.Tensor) -> torch.Tensor:
-        """``mean[-log_alpha (log pi + target_entropy)]`` over members and batch."""
-        return (-self.log_alpha * (log_prob + self.target_entropy)).mean()
+    def alpha_loss(self, log_prob: torch.Tensor, tensordict: TensorDictBase | None = None) -> torch.Tensor:
+        """``-log_alpha (log pi + target_entropy)`` averaged over members ``[N, batch] -> [batch]``,
+        then reduced over the batch (``reduction``)."""
+        return self._reduce_loss((-self.log_alpha * (log_prob + self.target_entropy)).mean(0), tensordict=tensordict)
 
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -213,16 +215,14 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
         loss_qvalue, _ = self.qvalue_loss(tensordict)
         loss_actor, metadata = self.actor_loss(tensordict)
         log_prob = metadata["log_prob"]
-        return TensorDict(
-            {
-                "loss_actor": loss_actor,
-                "loss_qvalue": loss_qvalue,
-                "loss_alpha": self.alpha_loss(log_prob),
-                "alpha": self._alpha,
-                "entropy": -log_prob.mean(),
-            },
-            batch_size=[],
-        )
+        losses = {
+            "loss_actor": loss_actor,
+            "loss_qvalue": loss_qvalue,
+            "loss_alpha": self.alpha_loss(log_prob, tensordict),
+        }
+        if self.reduction == "none":
+            return TensorDict(losses, batch_size=tensordict.batch_size)
+        return TensorDict({**losses, "alpha": self._alpha, "entropy": -log_prob.mean()}, batch_size=[])
 
 
 class _MomentMatchedParams(TensorDictModuleBase):

@@ -14,7 +14,7 @@ from torchrl_esr.report.learning_curve import (
     plot_learning_curve,
 )
 from torchrl_esr.report.scalars import find_scalars_dir, read_scalars
-from torchrl_esr.report.table import format_score_table, score_summary, score_table
+from torchrl_esr.report.table import format_score_table, metric_tables, score_summary, score_table, summary_results
 
 __all__ = [
     "OFFLINE_EVAL_KEY",
@@ -26,9 +26,11 @@ __all__ = [
     "few_seeds_note",
     "find_scalars_dir",
     "format_score_table",
+    "metric_tables",
     "plot_aggregate_curves",
     "plot_learning_curve",
     "read_scalars",
     "score_summary",
     "score_table",
+    "summary_results",
 ]

@@ -12,6 +12,11 @@ where "offline" is the score on M_i at the end of pre-training (None or absent f
 algorithm without pre-training, e.g. SAC from scratch) and "online" the score on M_j after
 fine-tuning. Which evaluation counts as "the" score (last, mean of the last few) is the
 caller's choice.
+
+From runs' ``summary.json`` files, :func:`summary_results` builds that layout for one metric
+and :func:`metric_tables` renders the return table next to the success table: the paper
+reports returns on Meta-World (its Table "Average return on MetaWorld tasks") and
+success-based scores on AntMaze, so a family with a success signal gets both.
 """
 
 from __future__ import annotations
@@ -22,9 +27,18 @@ import numpy as np
 
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS, Aggregate, aggregate
 
-__all__ = ["PHASES", "format_score_table", "score_summary", "score_table"]
+__all__ = [
+    "METRICS",
+    "PHASES",
+    "format_score_table",
+    "metric_tables",
+    "score_summary",
+    "score_table",
+    "summary_results",
+]
 
 PHASES = ("offline", "online")
+METRICS = {"return": "return", "success": "success rate"}  # summary.json key -> table label
 OVERALL_ROW = "IQM over envs"
 MISSING = "—"
 _SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
@@ -153,12 +167,13 @@ def _seeds_label(entry: Mapping) -> str:
     return f"{span} seed" + ("" if counts == [1] else "s")
 
 
-def format_score_table(summary: Mapping, *, decimals: int = 1) -> str:
+def format_score_table(summary: Mapping, *, decimals: int = 1, metric: str = "score") -> str:
     """Render a :func:`score_summary` as a Markdown table with its legend and footnotes.
 
     Rows are environments (plus "IQM over envs" when there are several), columns are
     algorithms headed with their seed count; a cell reads
     ``offline IQM [low, high] → online IQM [low, high]``, "—" where a phase was not run.
+    ``metric`` names the number in the legend (e.g. "return").
     """
     footnotes = _Footnotes()
     algos = summary["algos"]
@@ -173,7 +188,7 @@ def format_score_table(summary: Mapping, *, decimals: int = 1) -> str:
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     lines.append("")
     lines.append(
-        f"Offline score (on M_i after pre-training) → online score (on M_j after fine-tuning): "
+        f"Offline {metric} (on M_i after pre-training) → online {metric} (on M_j after fine-tuning): "
         f"IQM [{summary['confidence']:.0%} CI] over seeds, stratified bootstrap with "
         f"{summary['reps']} replications."
     )
@@ -195,3 +210,44 @@ def score_table(
     """Markdown table of :func:`score_summary` (call the two separately to keep the dict)."""
     summary = score_summary(results, reps=reps, confidence=confidence, seed=seed)
     return format_score_table(summary, decimals=decimals)
+
+
+def summary_results(summaries: Sequence[Mapping], metric: str) -> dict:
+    """``{algo: {env: {"offline": [...] or None, "online": [...]}}}`` of ``metric`` from run summaries.
+
+    Args:
+        summaries: ``summary.json`` dicts of finished runs (one per algo, env and seed).
+        metric: a key of :data:`METRICS`, read from each phase's final evaluation.
+
+    A phase without that metric (no pre-training, or no success signal) is None; an env whose
+    runs have no online value of ``metric`` is left out.
+    """
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {sorted(METRICS)}, got {metric!r}")
+    results: dict = {}
+    for summary in summaries:
+        online = summary["online"].get(metric)
+        if online is None:
+            continue
+        cell = results.setdefault(summary["algo"], {}).setdefault(summary["env"], {"offline": [], "online": []})
+        cell["online"].append(online)
+        offline = summary["offline"].get(metric)
+        if offline is not None:
+            cell["offline"].append(offline)
+    for per_env in results.values():
+        for cell in per_env.values():
+            cell["offline"] = cell["offline"] or None
+    return results
+
+
+def metric_tables(summaries: Sequence[Mapping], *, decimals: int = 1, reps: int = DEFAULT_REPS, seed: int = 0) -> str:
+    """Markdown: the return table, then the success-rate table when any run has a success signal."""
+    sections = []
+    for metric, label in METRICS.items():
+        results = summary_results(summaries, metric)
+        if results:
+            table = format_score_table(score_summary(results, reps=reps, seed=seed), decimals=decimals, metric=label)
+            sections.append(f"### {label.capitalize()}\n\n{table}")
+    if not sections:
+        raise ValueError("no run summary has an online evaluation")
+    return "\n\n".join(sections)

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from typing import Protocol
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.objectives import LossModule, SoftUpdate
@@ -37,6 +37,20 @@ class Agent(Protocol):
     def state_modules(self) -> dict[str, nn.Module]: ...
 
     def state_optimizers(self) -> dict[str, torch.optim.Optimizer]: ...
+
+
+def total_loss(metrics: TensorDictBase, *, ignore: tuple[str, ...] = ()) -> torch.Tensor:
+    """The sum of a loss output's ``loss_*`` entries, but those in ``ignore``."""
+    return sum(value for key, value in metrics.items() if key.startswith("loss_") and key not in ignore)
+
+
+def descend(loss: torch.Tensor, *optimizers: torch.optim.Optimizer) -> None:
+    """One gradient step: clear the optimisers' gradients, back-propagate ``loss``, step them."""
+    for optimizer in optimizers:
+        optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    for optimizer in optimizers:
+        optimizer.step()
 
 
 def trainable_parameters(module: nn.Module) -> list[nn.Parameter]:
@@ -71,12 +85,11 @@ class LossAgent:
         self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=lr)
         self._step = torch.compile(self._gradient_step) if compile else self._gradient_step
 
+    ignored_losses: tuple[str, ...] = ()  # ``loss_*`` outputs reported but not trained
+
     def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
         metrics = self.loss(batch)
-        total = sum(value for key, value in metrics.items() if key.startswith("loss_"))
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        self.optimizer.step()
+        descend(total_loss(metrics, ignore=self.ignored_losses), self.optimizer)
         return metrics.detach()
 
     def update(self, batch: TensorDictBase) -> TensorDictBase:
@@ -110,27 +123,94 @@ class ESRAgent(LossAgent):
 
     At the switch (Algorithm 2) psi is frozen and the optimiser is rebuilt over the Q heads,
     actor and temperature only, so psi gets neither gradients nor optimiser state.
+
+    Args:
+        networks: from :func:`~torchrl_esr.modules.make_esr_networks` (its structure sets the
+            loss's ``head_inputs``).
+        sequential_updates: one gradient step per network in the order psi, Q heads, actor and
+            temperature, each loss computed after the previous step (the authors' released code,
+            ``docs/method.md`` section 2b); ``False``: one step on the sum of the losses.
+        carry_optimizer_state: keep the optimiser (and its Adam moments) at the switch instead of
+            a fresh one; frozen psi has no gradient, so the optimiser leaves it alone.
+        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options.
     """
 
     name = "esr"
 
     def __init__(
-        self, networks: ESRNetworks, *, lr: float, tau: float, gamma: float, compile: bool = False, **loss_kwargs
+        self,
+        networks: ESRNetworks,
+        *,
+        lr: float,
+        tau: float,
+        gamma: float,
+        compile: bool = False,
+        sequential_updates: bool = False,
+        carry_optimizer_state: bool = False,
+        **loss_kwargs,
     ):
+        loss_kwargs.setdefault("head_inputs", networks.head_inputs)
         loss = ESRLoss(
             networks.actor, networks.successor_features, networks.qvalue, feature=networks.feature, **loss_kwargs
         )
         loss.make_value_estimator(gamma=gamma)
+        self.sequential_updates = sequential_updates
+        self.carry_optimizer_state = carry_optimizer_state
         super().__init__(loss, networks.actor, lr=lr, tau=tau, compile=compile)
         self.networks = networks
 
+    def _descend(self, value: torch.Tensor) -> None:
+        descend(value, self.optimizer)  # parameters without a gradient are left alone by Adam
+
+    def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
+        if not self.sequential_updates:
+            return super()._gradient_step(batch)
+        loss = self.loss
+        metrics = {"loss_sr": torch.zeros(()), "sr_error": torch.zeros(())}
+        if not loss.sr_frozen:
+            loss_sr, sr_meta = loss.sr_loss(batch)
+            self._descend(loss_sr)
+            metrics.update(loss_sr=loss_sr.detach(), sr_error=sr_meta["sr_error"])
+        loss_qvalue, q_meta = loss.qvalue_loss(batch)
+        self._descend(loss_qvalue)
+        alpha = loss.alpha
+        loss_actor, actor_meta = loss.actor_loss(batch)
+        loss_alpha = loss.alpha_loss(actor_meta["log_prob"]).mean()
+        self._descend(loss_actor + loss_alpha)
+        q = q_meta["q"]  # [n, (m,) B]
+        metrics.update(
+            loss_qvalue=loss_qvalue.detach(),
+            loss_actor=loss_actor.detach(),
+            loss_alpha=loss_alpha.detach(),
+            alpha=alpha,
+            entropy=-actor_meta["log_prob"].mean(),
+            q_mean=q.mean(),
+            q_std=q.std(0).mean() if q.shape[0] > 1 else torch.zeros(()),
+            q_target_mean=q_meta["target_q"].mean(),
+        )
+        return TensorDict(metrics, batch_size=[])
+
     def start_finetuning(self) -> None:
+        """Freeze psi and switch the behaviour-cloning term off: the paper adds BC to the AntMaze
+        actor for pre-training on the dataset, and the authors' released code trains online without it."""
         self.loss.freeze_successor_features()
-        super().start_finetuning()
+        self.loss.bc_coef = 0.0
+        if not self.carry_optimizer_state:
+            super().start_finetuning()
 
 
 def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> ESRAgent:
-    """The ESR-O2O learner of ``algo`` (``algo/esr*.yaml``) with ``network``'s widths."""
+    """The ESR-O2O learner of ``algo`` (``algo/esr*.yaml``) with ``network``'s widths.
+
+    ``algo.head_layers`` (``null``: ``network.head_cells`` as given) gives the Q heads that many
+    hidden layers, each as wide as ``network.head_cells[0]`` (``esr_author``: 2, the released
+    code's two 256-wide layers at paper scale). ``algo.target_entropy: auto_half`` is ``-|A|/2``
+    (the paper's, after RLPD), ``auto`` TorchRL's ``-|A|``.
+    """
+    head_cells = network["head_cells"]
+    if algo["head_layers"] is not None:
+        head_cells = [head_cells[0]] * algo["head_layers"]
+    target_entropy = algo["target_entropy"]
     networks = make_esr_networks(
         *specs_from_dims(obs_dim, action_dim),
         num_members=algo["num_members"],
@@ -138,8 +218,9 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
         head=algo["head"],
         feature=algo["feature"],
         sf_cells=network["sf_cells"],
-        head_cells=network["head_cells"],
+        head_cells=head_cells,
         actor_cells=network["actor_cells"],
+        sf_layer_norm=algo["sf_layer_norm"],
     )
     return ESRAgent(
         networks,
@@ -147,13 +228,18 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
         tau=algo["tau"],
         gamma=algo["gamma"],
         compile=compile,
+        sequential_updates=algo["sequential_updates"],
+        carry_optimizer_state=algo["carry_optimizer_state"],
         target=algo["target"],
+        next_features_for_q=algo["next_features_for_q"],
+        term_reduction=algo["term_reduction"],
         backup_entropy=algo["backup_entropy"],
         sr_grad_from_q=algo["sr_grad_from_q"],
         bc_coef=algo["bc_coef"],
         alpha_init=algo["alpha_init"],
         fixed_alpha=algo["fixed_alpha"],
-        target_entropy=algo["target_entropy"],
+        target_entropy="auto" if target_entropy == "auto_half" else target_entropy,
+        target_entropy_scale=0.5 if target_entropy == "auto_half" else 1.0,
     )
 
 

@@ -20,6 +20,7 @@ from torchrl.record.loggers import Logger
 from tqdm.auto import tqdm
 
 from torchrl_esr.train.agent import Agent, as_metrics
+from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
 Evaluate = Callable[[Agent, int], dict[str, float]]  # (agent, step) -> metrics
 Checkpoint = Callable[[], None]
@@ -29,7 +30,7 @@ Checkpoint = Callable[[], None]
 class Progress:
     """Where a run stands; saved with every checkpoint as JSON."""
 
-    phase: str = "offline"  # "offline", "online" or "done"
+    phase: str = "offline"  # "offline" (until the switch), "online" or "done"
     offline_step: int = 0
     online_frames: int = 0
     offline_seconds: float = 0.0
@@ -73,11 +74,14 @@ def pretrain(
     checkpoint_every: int,
     logger: Logger | None = None,
     show_progress: bool = True,
+    stop: StopRequest = NEVER_STOP,
 ) -> None:
     """Offline pre-training (Algorithm 1): ``steps`` gradient updates on batches from ``sample``.
 
     Evaluates every ``eval_every`` steps (and at the end), logs losses every ``log_every``,
-    checkpoints every ``checkpoint_every`` and at the end of the phase.
+    checkpoints every ``checkpoint_every`` and at the end of the phase. A ``stop`` request
+    (SIGTERM / SIGUSR2) is honoured after the next step, once it is checkpointed. The phase
+    stays ``"offline"``: the switch to fine-tuning is the caller's.
     """
     bar = _bar(steps, progress.offline_step, "offline pre-training", "step", show_progress)
     last_eval = progress.offline_evals[-1][1] if progress.offline_evals else None
@@ -94,11 +98,10 @@ def pretrain(
             progress.offline_evals.append([step, last_eval])
             _log(logger, "offline", {f"eval_{k}": v for k, v in last_eval.items()}, step)
         bar.update(1)
-        if step % checkpoint_every == 0 or step == steps:
+        if step % checkpoint_every == 0 or step == steps or stop.requested:
             progress.offline_seconds = time.perf_counter() - started
-            if step == steps:
-                progress.phase = "online"
             checkpoint()
+            stop.honour()
     bar.close()
 
 
@@ -111,7 +114,7 @@ def finetune(
     frames: int,
     segment_frames: int,
     frames_per_batch: int,
-    updates_per_frame: float,
+    utd_ratio: float,
     random_frames: int,
     batch_size: int,
     evaluate: Evaluate,
@@ -119,8 +122,13 @@ def finetune(
     checkpoint: Checkpoint,
     logger: Logger | None = None,
     show_progress: bool = True,
+    stop: StopRequest = NEVER_STOP,
 ) -> None:
     """Online fine-tuning (Algorithm 2): collect with ``agent.policy``, store, update.
+
+    Checkpoints are written at segment ends only (a fresh collector per segment makes
+    them exact resume points). A ``stop`` request ends the run after the current batch
+    without a new checkpoint: the resumed run repeats the unfinished segment exactly.
 
     Args:
         make_env: ``segment index -> env`` (seeded from the index).
@@ -129,7 +137,7 @@ def finetune(
         segment_frames: frames per collector segment (a multiple of the episode length);
             checkpoints are written at segment ends.
         frames_per_batch: frames the collector returns between update rounds.
-        updates_per_frame: gradient updates per collected frame (UTD ratio).
+        utd_ratio: gradient updates per collected frame (update-to-data ratio).
         random_frames: uniformly random actions for the first frames (0 for pre-trained agents).
         batch_size: buffer size below which no update is made.
         evaluate: evaluated every ``eval_every`` frames and at the end.
@@ -157,7 +165,7 @@ def finetune(
             buffer.extend(transitions)
             progress.online_frames += transitions.numel()
             _log_episodes(logger, transitions, progress.online_frames)
-            pending_updates += updates_per_frame * transitions.numel()
+            pending_updates += utd_ratio * transitions.numel()
             if len(buffer) >= batch_size:
                 while pending_updates >= 1:
                     metrics = as_metrics(agent.update(buffer.sample()))
@@ -170,8 +178,11 @@ def finetune(
                 _log(logger, "online", {f"eval_{k}": v for k, v in last_eval.items()}, frames_done)
             bar.update(transitions.numel())
             bar.set_postfix(_postfix(metrics, last_eval), refresh=False)
+            if stop.requested:
+                break
         collector.shutdown()
         pending_updates = 0.0
+        stop.honour()  # mid-segment: the last segment's checkpoint is where an exact resume starts
         progress.online_seconds = time.perf_counter() - started
         if progress.online_frames >= frames:
             progress.phase = "done"

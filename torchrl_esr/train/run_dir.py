@@ -1,23 +1,34 @@
-"""A run's folder: its config, checkpoints, pre-trained agent, summary and plot.
+"""A run's folder: its config, lock, checkpoints, pre-trained agent, summary and plot.
 
-Nothing in an existing run is overwritten by a new run: starting a run in a folder that
-holds one is an error unless ``resume=true``, and resuming checks that the config is the
-one the run started with.
+Nothing in an existing run is overwritten by a new one. :meth:`RunDirectory.open` claims
+the folder with a lock (a second process in the same folder is refused) and decides
+between a new run and a resumed one from ``resume``:
+
+- ``false``: the folder must hold no run;
+- ``true``: it must hold one, started with the same config;
+- ``auto`` (the default in grids): resume a run with the same config, start one where
+  there is none; a run with another config is refused in every mode.
+
+``config.yaml`` is written by :meth:`RunDirectory.begin`, once the run's data, envs and
+learner have been built; a start that fails before it leaves no run behind, so the same
+command can be given again.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 from pathlib import Path
 
-import torch
 import yaml
 
 from torchrl_esr.errors import ConfigError
 
-# Settings that may differ between a run and its resumption.
-RESUMABLE_CHANGES = frozenset({"resume", "progress", "threads", "logger"})
+# Settings that may differ between a run and its resumption (a moved folder resumes).
+RESUMABLE_CHANGES = frozenset({"resume", "progress", "threads", "logger", "run_dir"})
+LOCK_FILE = ".lock"
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -40,39 +51,91 @@ def config_differences(old: dict, new: dict, *, ignore: frozenset[str] = frozens
     return out
 
 
-class RunDirectory:
-    """The files of one run under ``path``.
+def resume_mode(resume: bool | str | None, *, in_grid: bool) -> str:
+    """``resume`` as ``"false"``, ``"true"`` or ``"auto"``; ``None`` is ``auto`` in a grid, else ``false``."""
+    if resume is None:
+        return "auto" if in_grid else "false"
+    mode = str(resume).lower()
+    if mode not in ("false", "true", "auto"):
+        raise ConfigError(f"resume must be true, false or auto, got {resume!r}.")
+    return mode
 
-    Args:
-        path: the run folder (Hydra's ``run_dir``).
-        config: the resolved config as plain containers.
-        resume: continue the run already in ``path``.
+
+class RunDirectory:
+    """The files of one run under ``path``; open it with :meth:`open`.
+
+    Use it as a context manager: the lock is released on exit, and a start that failed
+    before :meth:`begin` removes what it put in the folder.
     """
 
-    def __init__(self, path: str | Path, config: dict, *, resume: bool):
+    def __init__(self, path: str | Path, config: dict, *, resuming: bool, lock_fd: int):
         self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
-        saved = self.config_file
-        if resume:
-            if not saved.exists():
+        self.config = config
+        self.resuming = resuming
+        self._lock_fd: int | None = lock_fd
+        self._begun = resuming
+        self.threads: int | None = None  # intra-op threads of this job (set by the opener)
+        self.overrides: list[str] | None = None  # the command-line overrides (written by begin)
+
+    @classmethod
+    def open(cls, path: str | Path, config: dict, *, resume: bool | str | None, in_grid: bool = False) -> RunDirectory:
+        """Claim ``path`` for a run of ``config``; raises :class:`ConfigError` when that cannot be done safely."""
+        path = Path(path)
+        mode = resume_mode(resume, in_grid=in_grid)
+        path.mkdir(parents=True, exist_ok=True)
+        lock_fd = _lock(path)
+        try:
+            saved = path / "config.yaml"
+            if saved.exists():
+                if mode == "false":
+                    raise ConfigError(
+                        f"{path} already holds a run. Pass resume=true to continue it, or choose another run_dir "
+                        "(the default makes a new timestamped folder per run)."
+                    )
+                changed = config_differences(yaml.safe_load(saved.read_text()), config, ignore=RESUMABLE_CHANGES)
+                if changed:
+                    raise ConfigError(
+                        f"The run in {path} was started with another config; resuming would mix two experiments. "
+                        "Differences: " + "; ".join(changed) + ". Resume with the original settings or start a new "
+                        "run_dir (in a grid: another hydra.sweep.dir)."
+                    )
+            elif mode == "true":
                 raise ConfigError(
-                    f"resume=true but {self.path} holds no run (no config.yaml). Point run_dir at the folder of "
+                    f"resume=true but {path} holds no run (no config.yaml). Point run_dir at the folder of "
                     "the run to continue, or drop resume=true to start a new run."
                 )
-            old = yaml.safe_load(saved.read_text())
-            changed = config_differences(old, config, ignore=RESUMABLE_CHANGES)
-            if changed:
-                raise ConfigError(
-                    f"The run in {self.path} was started with another config; resuming would mix two experiments. "
-                    "Differences: " + "; ".join(changed) + ". Resume with the original settings or start a new run_dir."
-                )
-        elif saved.exists():
-            raise ConfigError(
-                f"{self.path} already holds a run. Pass resume=true to continue it, or choose another run_dir "
-                "(the default makes a new timestamped folder per run)."
-            )
-        else:
-            _atomic_write(saved, yaml.safe_dump(config, sort_keys=False))
+        except BaseException:
+            _unlock(path, lock_fd, remove=not saved.exists())
+            _remove_if_empty(path)
+            raise
+        return cls(path, config, resuming=saved.exists(), lock_fd=lock_fd)
+
+    def begin(self) -> None:
+        """Record a new run: ``config.yaml`` (resolved) and ``overrides.yaml`` (its command line)."""
+        if not self._begun:
+            _atomic_write(self.config_file, yaml.safe_dump(self.config, sort_keys=False))
+            if self.overrides is not None:
+                _atomic_write(self.path / "overrides.yaml", yaml.safe_dump(list(self.overrides)))
+            self._begun = True
+
+    @property
+    def finished(self) -> bool:
+        """The run has written its summary (the same command again trains nothing)."""
+        return self.resuming and self.summary_file.exists()
+
+    def close(self) -> None:
+        """Release the lock; a start that never began leaves nothing behind."""
+        if self._lock_fd is not None:
+            _unlock(self.path, self._lock_fd, remove=not self._begun)
+            self._lock_fd = None
+            if not self._begun:
+                _remove_if_empty(self.path)
+
+    def __enter__(self) -> RunDirectory:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
 
     @property
     def config_file(self) -> Path:
@@ -102,39 +165,31 @@ class RunDirectory:
         _atomic_write(self.summary_file, json.dumps(summary, indent=2))
 
 
-def save_pretrained(path: Path, modules: dict[str, torch.nn.Module], *, identity: dict, obs_mean, obs_std) -> None:
-    """The pre-trained agent with what it was trained on, written atomically."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    torch.save(
-        {
-            "modules": {name: module.state_dict() for name, module in modules.items()},
-            "identity": identity,
-            "obs_mean": obs_mean,
-            "obs_std": obs_std,
-        },
-        tmp,
-    )
-    os.replace(tmp, path)
-
-
-def load_pretrained(path: str | Path, modules: dict[str, torch.nn.Module], *, identity: dict) -> dict:
-    """Load a :func:`save_pretrained` file into ``modules``; returns the file's contents.
-
-    ``identity`` (env pair, algorithm and network settings) must equal the one saved.
-    """
-    path = Path(path)
-    if not path.is_file():
+def _lock(path: Path) -> int:
+    """An exclusive lock on ``path/.lock`` (holding this process id), or a ConfigError naming the holder."""
+    fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        os.close(fd)
         raise ConfigError(
-            f"pretrained={path} does not exist. Point it at the pretrained.pt of a finished offline phase."
-        )
-    saved = torch.load(path, map_location="cpu", weights_only=False)
-    changed = config_differences(saved["identity"], identity)
-    if changed:
-        raise ConfigError(
-            f"{path} was pre-trained with other settings: "
-            + "; ".join(changed)
-            + ". Use the same env, algo and network settings, or pre-train again."
-        )
-    for name, module in modules.items():
-        module.load_state_dict(saved["modules"][name])
-    return saved
+            f"Another process (pid {holder}) is running in {path}; two runs never share a folder. "
+            "Wait for it to finish (or stop it), or choose another run_dir."
+        ) from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, str(os.getpid()).encode(), 0)
+    return fd
+
+
+def _unlock(path: Path, fd: int, *, remove: bool) -> None:
+    """Release the lock; ``remove`` also deletes the lock file (only for a folder about to be removed)."""
+    if remove:
+        (path / LOCK_FILE).unlink(missing_ok=True)
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+
+
+def _remove_if_empty(path: Path) -> None:
+    with contextlib.suppress(OSError):  # the folder holds something that is not ours
+        path.rmdir()

@@ -11,12 +11,24 @@ def _rate(count: int, seconds: float) -> float | None:
     return count / seconds if seconds > 0 else None
 
 
+def _final(evals: list) -> tuple[dict | None, float | None, float | None]:
+    """The last evaluation's metrics, its return, and its success rate (None where the env has none).
+
+    Return and success are reported side by side: the paper's Meta-World table reports returns,
+    its AntMaze table success-based scores.
+    """
+    if not evals:
+        return None, None, None
+    metrics = evals[-1][1]
+    return metrics, metrics["return"], metrics.get("success")
+
+
 def run_summary(
     config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress, process_seconds: float
 ) -> dict:
     """Everything a results table needs from one run (scores are evaluation means)."""
-    offline_final = progress.offline_evals[-1][1] if progress.offline_evals else None
-    online_final = progress.online_evals[-1][1] if progress.online_evals else None
+    offline_final, offline_return, offline_success = _final(progress.offline_evals)
+    online_final, online_return, online_success = _final(progress.online_evals)
     return {
         "env": pair.name,
         "algo": config["algo"]["name"],
@@ -28,6 +40,8 @@ def run_summary(
             "task": pair.offline_task,
             "gradient_steps": progress.offline_step,
             "score": offline_final,
+            "return": offline_return,
+            "success": offline_success,
             "evals": progress.offline_evals,
             "seconds": progress.offline_seconds,
             "steps_per_second": _rate(progress.offline_step, progress.offline_seconds),
@@ -36,6 +50,8 @@ def run_summary(
             "task": pair.online_task,
             "frames": progress.online_frames,
             "score": online_final,
+            "return": online_return,
+            "success": online_success,
             "evals": progress.online_evals,
             "seconds": progress.online_seconds,
             "frames_per_second": _rate(progress.online_frames, progress.online_seconds),

@@ -1,9 +1,9 @@
 # RLPD (Ball et al., 2023): SAC from scratch with num_members LayerNorm critics, target = min of
-# `subsample` sampled target critics, actor on the mean of all, symmetric sampling (ESR_SPEC section 5).
+# `subsample` sampled target critics, actor on the mean of all, symmetric sampling (docs/method.md section 5).
 # No offline pre-training; critics are network.sf_cells wide.
 name: rlpd
-num_members: 10          # RLPD / ESR_SPEC
-subsample: 2             # RLPD / ESR_SPEC
+num_members: 10          # RLPD / docs/method.md
+subsample: 2             # RLPD / docs/method.md
 alpha_init: 1.0          # RLPD
 target_entropy: auto_half # -|A|/2; RLPD
 finetune_data: symmetric # 50/50 offline/online batches; RLPD

@@ -1,4 +1,4 @@
-# SAC from scratch on M_j (ESR_SPEC section 5): no pre-training, online transitions only.
+# SAC from scratch on M_j (docs/method.md section 5): no pre-training, online transitions only.
 # The no-pre-training reference; twin critics network.sf_cells wide, actor network.actor_cells.
 name: sac
 alpha_init: 1.0          # SAC v2

@@ -4,7 +4,7 @@
 env: reacher
 level: all          # DMC: medium | medium-replay | expert | replay | all (one TD3 run makes all four)
 frames: 20000       # TD3 training frames (UTDS: 2000000); Meta-World: frames // 500 episodes
-seed: 0
+seed: 0             # collection seed: a grid reading these datasets sets dataset.collect_seed to it
 root: null          # Minari datasets folder; null = $MINARI_DATASETS_PATH (or ~/.minari/datasets)
 version: 0
 namespace: esr     # Minari namespace; the recipe's scales read esr-demo, esr-small and esr (paper)
@@ -15,7 +15,7 @@ dmc:
   rollout_episodes: 10
   rollout_noise_std: 0.2
   num_snapshots: 5
-  td3:              # DrQ-v2-style TD3 of UTDS (ESR_SPEC section 4)
+  td3:              # DrQ-v2-style TD3 of UTDS (docs/method.md section 4)
     hidden: 1024
     lr: 1.0e-4
     batch_size: 1024

@@ -3,3 +3,4 @@ name: metaworld_drawer
 backup_entropy: true
 bc_coef: 0.0
 reward_shift: 0.0
+hparams: locomotion      # baselines use their published MuJoCo-locomotion settings (algo/*.yaml per_hparams)

@@ -24,7 +24,7 @@ finetune:
   frames: 6000
   frames_per_batch: 250
   segment_episodes: 2    # checkpoints at the end of every segment of whole episodes
-  updates_per_frame: 1
+  utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
   random_frames: 0
   batch_size: 256
   buffer_size: 100000

@@ -1,6 +1,6 @@
 # @package _global_
 # CPU-feasible: a few minutes per run on a 2-core CPU for the reacher pair, sized so that
-# benchmarks/reward_gap.py (6 methods x 5 seeds) fits in about two hours. Fine-tuning
+# the reward-gap grid (experiment=reward_gap: 6 methods x 5 seeds) fits in about two hours. Fine-tuning
 # budgets this short favour methods that transfer from pre-training; SAC from scratch
 # needs about 15-20k steps to learn a reacher target.
 scale_name: small
@@ -25,7 +25,7 @@ finetune:
   frames: 8000
   frames_per_batch: 500
   segment_episodes: 2
-  updates_per_frame: 1
+  utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
   random_frames: 0
   batch_size: 256
   buffer_size: 1000000

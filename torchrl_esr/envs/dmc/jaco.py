@@ -3,7 +3,7 @@
 The UTDS variant of dm_control's composer task ``manipulation.reach_site_features``:
 standard arena, Jaco arm and hand, PERFECT_FEATURES observations, control step 0.04 s,
 the tool centre point initialised uniformly in [-0.2, 0.2]^2 x [0.02, 0.4] pointing
-down, and the target site fixed at one of four corners on the table (ESR_SPEC
+down, and the target site fixed at one of four corners on the table (docs/method.md
 section 3). Reward: tolerance(|tcp - target|, (0, 0.05), margin 0.05), gaussian. The
 target position is not observed, so the four tasks share one observation space.
 """

@@ -1,10 +1,13 @@
-"""Quadruped tasks of ESR-O2O on the UTDS variant: ``walk``, ``roll``, ``roll_fast``, ``jump``.
+"""Quadruped tasks of ESR-O2O on the UTDS variant: ``walk``, ``run``, ``roll``, ``roll_fast``, ``jump``.
 
 Written the way ``dm_control/suite/quadruped.py`` is. The UTDS variant is the stock
 walk model (``make_model(floor_size=10)``: floor 10x10 half-extent, no walls, ball,
 target or terrain) with the stock random initial orientation raised until nothing
-touches (``quadruped.Move.initialize_episode``). ``walk`` is the stock reward; ``roll``,
-``roll_fast`` and ``jump`` are URLB's (ESR_SPEC section 3).
+touches (``quadruped.Move.initialize_episode``). ``walk`` is the stock reward; ``run`` is
+URLB's (the stock forward-speed reward at 5 m/s); ``roll``, ``roll_fast`` and ``jump`` are URLB's.
+Every task uses the same model, so all share one dynamics: URLB builds ``run`` on a 100 m
+floor, but a MuJoCo plane collides as an infinite plane, so the floor size only changes
+what is drawn.
 """
 
 import numpy as np
@@ -15,6 +18,7 @@ from dm_control.utils import containers, rewards
 _CONTROL_TIMESTEP = quadruped._CONTROL_TIMESTEP  # 0.02 s
 _FLOOR_SIZE = 10
 _WALK_SPEED = quadruped._WALK_SPEED  # 0.5 m/s
+_RUN_SPEED = quadruped._RUN_SPEED  # 5 m/s
 _ROLL_SPEED = 0.5
 _ROLL_FAST_SPEED = 5
 _JUMP_HEIGHT = 1.0
@@ -40,6 +44,12 @@ def _environment(task, time_limit):
 def walk(time_limit=float("inf"), random=None):
     """Returns the stock Walk task (speed 0.5) on the UTDS model."""
     return _environment(quadruped.Move(desired_speed=_WALK_SPEED, random=random), time_limit)
+
+
+@SUITE.add()
+def run(time_limit=float("inf"), random=None):
+    """Returns the Run task: the stock forward-speed reward at 5 m/s (URLB's run) on the UTDS model."""
+    return _environment(quadruped.Move(desired_speed=_RUN_SPEED, random=random), time_limit)
 
 
 @SUITE.add()

@@ -1,7 +1,7 @@
 """Reacher with the target fixed at one of four corners: the cheap "Reach" family.
 
 Built on ``dm_control/suite/reacher.py`` (stock model and control step). Each task
-fixes the target at a corner of the arm's reach (ESR_SPEC section 3) and rewards
+fixes the target at a corner of the arm's reach (docs/method.md section 3) and rewards
 
     tolerance(|finger_xy - target_xy|, (0, 0.05), margin 0.05)   (gaussian sigmoid)
 

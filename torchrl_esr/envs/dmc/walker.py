@@ -3,7 +3,7 @@
 Written the way ``dm_control/suite/walker.py`` is: module constants, one factory per
 task on ``SUITE``, a ``base.Task`` whose ``get_reward`` is a few ``rewards.tolerance``
 lines. ``flip`` is URLB/UTDS's. ``jump`` has no public definition; this project defines
-it (ESR_SPEC section 3) as
+it (docs/method.md section 3) as
 
     upright * tolerance(torso_height, (1.6, inf), margin 0.8, value_at_margin 0.5, linear)
 

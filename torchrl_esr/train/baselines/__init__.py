@@ -1,4 +1,4 @@
-"""The baselines of ESR_SPEC section 5 as agents of the recipe pipeline, listed in ``BUILDERS``
+"""The baselines of docs/method.md section 5 as agents of the recipe pipeline, listed in ``BUILDERS``
 (the recipe looks them up through :mod:`torchrl_esr.train.registry`).
 
 ``algo=iql|cql|td3bc|awac|calql|pex|proto|off2on|rlpd|sac`` (configs in

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import LossModule, SoftUpdate
 
@@ -23,18 +22,6 @@ class BaselineAgent(LossAgent):
     ``ignored_losses`` names ``loss_*`` outputs that are reported but not trained (CQLLoss's
     ``loss_actor_bc``, TorchRL's optional behaviour-cloning warm-up).
     """
-
-    ignored_losses: tuple[str, ...] = ()
-
-    def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
-        metrics = self.loss(batch)
-        total = sum(
-            value for key, value in metrics.items() if key.startswith("loss_") and key not in self.ignored_losses
-        )
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        self.optimizer.step()
-        return metrics.detach()
 
     def replace_loss(self, loss: LossModule, policy: TensorDictModuleBase, *, tau: float) -> None:
         """Train ``loss`` from now on and act with ``policy``."""

@@ -1,4 +1,4 @@
-"""Cal-QL (ESR_SPEC section 5): CQL whose push-down term is bounded below by the data's Monte-Carlo return.
+"""Cal-QL (docs/method.md section 5): CQL whose push-down term is bounded below by the data's Monte-Carlo return.
 
 The loss is :class:`~torchrl_esr.objectives.calql.CalQLLoss`; what this module adds is the
 data side. Offline batches carry ``mc_return``, the discounted return-to-go of the

@@ -1,6 +1,6 @@
 """Off2On (Lee et al., 2021): N CQL-pre-trained agents, fine-tuned with plain SAC on balanced replay.
 
-- Offline: ``num_members`` CQL agents (actor + twin Q each). Departure from ESR_SPEC /
+- Offline: ``num_members`` CQL agents (actor + twin Q each). Departure from docs/method.md /
   the paper, for the time budget: the N members are trained jointly, each by its own
   CQLLoss with its own initialisation, on the same batches (the paper runs N separate
   pre-trainings). Offline evaluation acts with the members' moment-matched policy.
@@ -27,7 +27,7 @@ from torchrl.objectives import SoftUpdate
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 from torchrl_esr.objectives.off2on import DensityRatioLoss, Off2OnLoss, Off2OnPolicy, balanced_priorities
-from torchrl_esr.train.agent import Agent, trainable_parameters
+from torchrl_esr.train.agent import Agent, descend, trainable_parameters
 from torchrl_esr.train.baselines.base import target_entropy
 from torchrl_esr.train.baselines.networks import make_critics, make_density_ratio
 from torchrl_esr.train.baselines.offline import make_cql_loss
@@ -129,20 +129,15 @@ class Off2OnAgent:
         outputs = [member(batch) for member in self.members]
         total = sum(
             value for out in outputs for key, value in out.items() if key.startswith("loss_") and key != "loss_actor_bc"
-        )
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        self.optimizer.step()
+        )  # one flat sum over members, in member order
+        descend(total, self.optimizer)
         for updater in self.updaters:
             updater.step()
         return torch.stack([out.detach() for out in outputs]).mean(0)  # member means
 
     def _online_update(self, batch: TensorDictBase) -> TensorDictBase:
         metrics = self.loss(batch)
-        total = metrics["loss_actor"] + metrics["loss_qvalue"] + metrics["loss_alpha"]
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        self.optimizer.step()
+        descend(metrics["loss_actor"] + metrics["loss_qvalue"] + metrics["loss_alpha"], self.optimizer)
         self.updater.step()
         metrics = metrics.detach()
         if not batch[IS_ONLINE].any() or self.replay is None or not len(self.replay.online_buffer):
@@ -150,9 +145,7 @@ class Off2OnAgent:
         size = batch.shape[0]
         offline, online = self.replay.sample_offline(size), self.replay.sample_online(size)
         density = self.density_loss(torch.cat([offline, online], 0))
-        self.density_optimizer.zero_grad(set_to_none=True)
-        density["loss_density_ratio"].backward()
-        self.density_optimizer.step()
+        descend(density["loss_density_ratio"], self.density_optimizer)
         with torch.no_grad():
             w_batch, w_offline = self._density(batch), self._density(offline)  # [batch], [batch]
             priority = balanced_priorities(w_batch, w_offline, self.algo["temperature"])

@@ -33,7 +33,7 @@ def copy_params(target_loss, source_loss, names: tuple[str, ...]) -> None:
 
 
 class PEXAgent(BaselineAgent):
-    """PEX: offline IQL, then the policy set {frozen pi_0, new pi_1} (ESR_SPEC section 5)."""
+    """PEX: offline IQL, then the policy set {frozen pi_0, new pi_1} (docs/method.md section 5)."""
 
     name = "pex"
 

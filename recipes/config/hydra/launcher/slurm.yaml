@@ -1,0 +1,14 @@
+# A grid on a SLURM cluster: one array job, one task per grid point (submitit).
+#   python recipes/esr_o2o.py -m experiment=paper_dmc hydra/launcher=slurm hydra.launcher.partition=<name>
+# Every setting below can be overridden the same way (hydra.launcher.<key>=<value>).
+defaults:
+  - submitit_slurm
+
+partition: null          # SLURM partition (null: the cluster's default)
+timeout_min: 1440        # wall-clock limit per job; a job that reaches it checkpoints and is requeued
+cpus_per_task: 4         # also the job's intra-op threads (threads=null reads SLURM_CPUS_PER_TASK)
+gpus_per_node: 0         # 1 with device=cuda
+mem_gb: 16
+array_parallelism: 64    # grid points running at once
+max_num_timeout: 20      # requeues after a time limit or a preemption before the job gives up
+signal_delay_s: 120      # SIGUSR2 this long before the limit: the run checkpoints and submitit requeues it

@@ -1,0 +1,73 @@
+"""One report for a sweep of the recipe: ``python recipes/report.py SWEEP_DIR [--out DIR]``.
+
+    python recipes/esr_o2o.py -m experiment=reward_gap         # a grid: one folder per point under multirun/reward_gap
+    python recipes/report.py multirun/reward_gap               # writes multirun/reward_gap/report/
+    python recipes/report.py multirun/reward_gap --out results/rg --reps 5000
+
+Reads every run folder under SWEEP_DIR (``summary.json``, ``config.yaml``, ``overrides.yaml``) and the
+sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/report``):
+
+- ``report.md``: the table "offline score on M_i -> online score on M_j" per pair, data level and
+  method (IQM [95% stratified-bootstrap CI] over seeds), the same for the area under the online
+  curve, the probability of improvement of every ESR row over every other method, the learning
+  curves, the finished runs one by one, and every missing, running or failed grid point;
+- ``report.json``: the same numbers, every grid point with its status, the curves' IQM and CI;
+- ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals.
+
+Exit status: 0, or with ``--strict`` 1 when some grid point has not finished.
+See :mod:`torchrl_esr.report.sweep` for what counts as missing, running and failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
+from torchrl_esr.report.sweep import scan_sweep, write_sweep_report
+from torchrl_esr.third_party import quiet_console
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__
+    )
+    parser.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder; default SWEEP_DIR/report")
+    parser.add_argument("--reps", type=int, default=DEFAULT_REPS, help="bootstrap replications")
+    parser.add_argument("--confidence", type=float, default=DEFAULT_CONFIDENCE, help="coverage of the intervals")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    parser.add_argument("--strict", action="store_true", help="exit 1 when some grid point has not finished")
+    parser.add_argument("--quiet", action="store_true", help="do not print the report")
+    return parser.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    quiet_console()
+    args = parse_args(argv)
+    out = args.out if args.out is not None else args.sweep_dir / "report"
+    sweep = scan_sweep(args.sweep_dir, skip=out)
+    text, data = write_sweep_report(
+        sweep,
+        out,
+        reps=args.reps,
+        confidence=args.confidence,
+        seed=args.seed,
+        command="python recipes/report.py " + " ".join(argv),
+    )
+    if not args.quiet:
+        print(text)
+    counts = data["counts"]
+    print(
+        f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs; "
+        + ", ".join(f"{n} {status}" for status, n in counts.items())
+    )
+    unfinished = counts["missing"] + counts["running"] + counts["failed"]
+    return 1 if args.strict and unfinished else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

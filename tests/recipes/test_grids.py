@@ -1,0 +1,242 @@
+"""Grids: every grid point of every experiment has its own folder; run folders resume, refuse or start."""
+
+import itertools
+import json
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from hydra.core.override_parser.overrides_parser import OverridesParser
+
+from torchrl_esr.data import write_dataset
+from torchrl_esr.data.collect import random_transitions
+from torchrl_esr.errors import ConfigError
+from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.train.run_dir import RunDirectory
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG_DIR = REPO / "recipes" / "config"
+TINY = [
+    "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
+    "pretrain.steps=40", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
+    "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames_per_batch=250",
+    "finetune.segment_episodes=1", "eval.episodes=1", "progress=false",
+]  # fmt: skip
+EXPERIMENTS = sorted(path.stem for path in (CONFIG_DIR / "experiment").glob("*.yaml"))
+
+
+def grid_points(experiment: str) -> list[list[str]]:
+    """The job overrides Hydra's basic sweeper makes of an experiment's ``hydra.sweeper.params``."""
+    params = yaml.safe_load((CONFIG_DIR / "experiment" / f"{experiment}.yaml").read_text())["hydra"]["sweeper"]
+    parsed = OverridesParser.create().parse_overrides([f"{key}={value}" for key, value in params["params"].items()])
+    axes = [
+        [f"{o.key_or_group}={value}" for value in (o.sweep_string_iterator() if o.is_sweep_override() else [o.value()])]
+        for o in parsed
+    ]
+    return [[f"experiment={experiment}", *point] for point in itertools.product(*axes)]
+
+
+def sweep_folder(overrides: list[str]) -> Path:
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="esr_o2o", overrides=overrides, return_hydra_config=True)
+    return Path(cfg.hydra.sweep.dir) / cfg.hydra.job.override_dirname
+
+
+def test_the_paper_grids_are_declared():
+    assert {"paper_dmc", "paper_metaworld", "paper_antmaze", "ablation_n", "ablation_components"} <= set(EXPERIMENTS)
+    assert {"data_coverage", "reward_gap"} <= set(EXPERIMENTS)
+    assert len(grid_points("paper_dmc")) == 6 * 4 * 11 * 5
+    assert len(grid_points("reward_gap")) == 6 * 5
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_grid_point_gets_its_own_folder(experiment):
+    points = grid_points(experiment)
+    folders = [sweep_folder(point) for point in points]
+    assert len(set(folders)) == len(points)
+    assert all(folder.parent == Path("multirun") / experiment for folder in folders)
+    # settings that do not change the experiment do not change the folder
+    assert sweep_folder([*points[0], "resume=auto", "progress=false", "threads=2"]) == folders[0]
+
+
+def test_slurm_launcher_composes_with_overridable_resources():
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="esr_o2o",
+            overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu", "hydra.launcher.cpus_per_task=8"],
+            return_hydra_config=True,
+        )
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher")
+    assert (launcher.partition, launcher.cpus_per_task, launcher.max_num_timeout) == ("gpu", 8, 20)
+
+
+def test_submitit_renders_the_sbatch_script_with_the_configured_resources(tmp_path):
+    slurm = pytest.importorskip("submitit.slurm.slurm")
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="esr_o2o",
+            overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu", "hydra.launcher.mem_gb=32"],
+            return_hydra_config=True,
+        )
+    launcher = cfg.hydra.launcher
+    script = slurm._make_sbatch_string(
+        command="python -m submitit.core._submit",
+        folder=tmp_path,
+        partition=launcher.partition,
+        time=launcher.timeout_min,
+        cpus_per_task=launcher.cpus_per_task,
+        mem=f"{launcher.mem_gb}GB",
+        signal_delay_s=launcher.signal_delay_s,
+        array_parallelism=launcher.array_parallelism,
+        map_count=100,
+    )
+    assert "#SBATCH --partition=gpu" in script and "#SBATCH --cpus-per-task=4" in script
+    assert "#SBATCH --time=1440" in script and "#SBATCH --mem=32GB" in script
+    assert "#SBATCH --array=0-99%64" in script
+    assert "#SBATCH --signal=USR2@120" in script  # the run's graceful-stop signal, before the time limit
+
+
+# ------------------------------------------------------------------ run folders
+CONFIG = {"env": {"name": "reacher"}, "seed": 0, "resume": None}
+
+
+def test_resume_auto_starts_fresh_continues_a_match_and_refuses_a_mismatch(tmp_path):
+    with RunDirectory.open(tmp_path / "run", CONFIG, resume="auto") as run:
+        assert not run.resuming
+        run.begin()
+    with RunDirectory.open(tmp_path / "run", {**CONFIG, "resume": "auto", "threads": 3}, resume="auto") as run:
+        assert run.resuming
+    with pytest.raises(ConfigError, match="seed: 0 -> 1"):
+        RunDirectory.open(tmp_path / "run", {**CONFIG, "seed": 1}, resume="auto")
+
+
+def test_grids_resume_by_default_single_runs_do_not(tmp_path):
+    with RunDirectory.open(tmp_path / "run", CONFIG, resume=None) as run:
+        run.begin()
+    with RunDirectory.open(tmp_path / "run", CONFIG, resume=None, in_grid=True) as run:
+        assert run.resuming
+    with pytest.raises(ConfigError, match="already holds a run"):
+        RunDirectory.open(tmp_path / "run", CONFIG, resume=None)
+
+
+def test_a_moved_run_folder_resumes(tmp_path):
+    with RunDirectory.open(tmp_path / "a", {**CONFIG, "run_dir": str(tmp_path / "a")}, resume=False) as run:
+        run.begin()
+    os.rename(tmp_path / "a", tmp_path / "b")
+    with RunDirectory.open(tmp_path / "b", {**CONFIG, "run_dir": str(tmp_path / "b")}, resume=True) as run:
+        assert run.resuming
+
+
+def test_a_start_that_never_began_leaves_no_folder_and_a_refused_one_changes_nothing(tmp_path):
+    with pytest.raises(RuntimeError), RunDirectory.open(tmp_path / "new", CONFIG, resume=False):
+        raise RuntimeError("the dataset could not be built")
+    assert not (tmp_path / "new").exists()
+
+    with RunDirectory.open(tmp_path / "old", CONFIG, resume=False) as run:
+        run.overrides = ["seed=0"]
+        run.begin()
+    before = {path.name: path.read_bytes() for path in (tmp_path / "old").iterdir()}
+    with pytest.raises(ConfigError):
+        RunDirectory.open(tmp_path / "old", CONFIG, resume=False)
+    assert {path.name: path.read_bytes() for path in (tmp_path / "old").iterdir()} == before
+
+
+def _hold(path, ready, release):
+    with RunDirectory.open(path, CONFIG, resume="auto") as run:
+        run.begin()
+        ready.set()
+        release.wait(30)
+
+
+def test_a_second_process_in_the_same_folder_is_refused(tmp_path):
+    context = multiprocessing.get_context("spawn")
+    ready, release = context.Event(), context.Event()
+    holder = context.Process(target=_hold, args=(tmp_path / "run", ready, release))
+    holder.start()
+    try:
+        assert ready.wait(60)
+        with pytest.raises(ConfigError, match=f"Another process \\(pid {holder.pid}\\) is running"):
+            RunDirectory.open(tmp_path / "run", CONFIG, resume="auto")
+    finally:
+        release.set()
+        holder.join(30)
+    with RunDirectory.open(tmp_path / "run", CONFIG, resume="auto") as run:  # free again once it ended
+        assert run.resuming
+
+
+# ------------------------------------------------------------------ real grids (slow)
+def _recipe(*overrides, timeout=900):
+    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
+    return subprocess.run(
+        [sys.executable, "recipes/esr_o2o.py", *overrides], cwd=REPO, env=env, capture_output=True, text=True,
+        timeout=timeout,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def minari_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("minari")
+    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
+    return root
+
+
+@pytest.mark.slow
+def test_a_tiny_grid_runs_in_parallel_once_and_reports(minari_root, tmp_path):
+    sweep = tmp_path / "sweep"
+    grid = ["-m", "hydra/launcher=local", f"hydra.sweep.dir={sweep}", "algo=esr,sac", "seed=0,1"]
+    common = [f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY]
+    first = _recipe(*grid, *common)
+    assert first.returncode == 0, first.stderr[-3000:]
+    summaries = sorted(sweep.glob("*/summary.json"))
+    assert [path.parent.name for path in summaries] == [
+        f"algo={algo},seed={seed}" for algo in ("esr", "sac") for seed in (0, 1)
+    ]
+    stamps = [path.stat().st_mtime_ns for path in summaries]
+    again = _recipe(*grid, *common)
+    assert again.returncode == 0 and again.stdout.count("already finished") == 4
+    assert [path.stat().st_mtime_ns for path in summaries] == stamps  # nothing trained, nothing rewritten
+
+    (sweep / "algo=sac,seed=1" / "summary.json").unlink()  # a failed point
+    report = subprocess.run(
+        [sys.executable, "recipes/report.py", str(sweep)], cwd=REPO, capture_output=True, text=True, timeout=300
+    )
+    assert report.returncode == 0, report.stderr[-3000:]
+    text = (sweep / "report" / "report.md").read_text()
+    assert "failed" in text.lower() and "seed 1" in text.replace("seed=1", "seed 1")
+
+
+@pytest.mark.slow
+def test_sigterm_checkpoints_and_the_requeued_run_ends_equal_to_an_uninterrupted_one(minari_root, tmp_path):
+    common = [
+        f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
+        "pretrain.steps=400", "pretrain.checkpoint_every=100", "pretrain.eval_every=200",
+    ]  # fmt: skip
+    straight = tmp_path / "straight"
+    assert _recipe(*common, f"run_dir={straight}").returncode == 0
+    stopped = tmp_path / "stopped"
+    process = subprocess.Popen(
+        [sys.executable, "recipes/esr_o2o.py", *common, f"run_dir={stopped}", "resume=auto"],
+        cwd=REPO, env={**os.environ, "MUJOCO_GL": "disable"}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    deadline = time.time() + 300
+    while latest_checkpoint(stopped) is None:
+        assert process.poll() is None and time.time() < deadline, "the run ended before its first checkpoint"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode in (-signal.SIGTERM, 128 + signal.SIGTERM), stderr[-2000:]
+    assert b"stopping at the next checkpoint" in stderr
+    stopped_at = read_progress(latest_checkpoint(stopped))["offline_step"]
+    assert 100 <= stopped_at < 400 and not (stopped / "summary.json").exists()
+
+    assert _recipe(*common, f"run_dir={stopped}", "resume=auto").returncode == 0  # the requeued job
+    a, b = (json.loads((path / "summary.json").read_text()) for path in (straight, stopped))
+    assert a["offline"]["evals"] == b["offline"]["evals"] and a["online"]["evals"] == b["online"]["evals"]

@@ -1,0 +1,195 @@
+"""The sweep report: grid points and their status, IQM tables, curves and files of a fake multirun sweep."""
+
+from __future__ import annotations
+
+import fcntl
+import importlib.util
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import NamedTuple
+
+import pytest
+import yaml
+
+from torchrl_esr.envs import get_task_pair
+from torchrl_esr.report.sweep import expected_points, read_run, scan_sweep, write_sweep_report
+from torchrl_esr.train.loop import Progress
+from torchrl_esr.train.summary import run_summary
+
+REPS = 200
+LEVEL = "medium-replay"
+CELL = f"reacher · {LEVEL}"
+STEPS = (500, 1000)
+# esr: 4 seeds, IQM of 4 values = mean of the middle two.
+ESR_OFFLINE = [1.0, 2.0, 3.0, 100.0]  # IQM 2.5
+ESR_CURVES = [[1.0, 10.0], [3.0, 20.0], [5.0, 30.0], [7.0, 400.0]]  # final IQM 25; area IQM mean(11.5, 17.5) = 14.5
+SAC_CURVE = [0.0, 5.0]
+
+
+class FakeDataset(NamedTuple):
+    """What :func:`run_summary` reads of an OfflineDataset."""
+
+    dataset_id: str
+    source: str
+
+    def __len__(self) -> int:
+        return 10
+
+
+def config(algo: str, seed: int) -> dict:
+    """The keys of the recipe's resolved config.yaml that the report reads."""
+    return {
+        "seed": seed,
+        "env": {"name": "reacher", "backup_entropy": True},
+        "algo": {"name": algo, "lr": 3e-4},
+        "dataset": {"kind": "project", "level": LEVEL},
+        "finetune": {"data": "online"},
+        "scale_name": "small",
+    }
+
+
+def summary(algo: str, seed: int, offline: float | None, curve: list[float]) -> dict:
+    """A summary.json written by the recipe's own :func:`run_summary`."""
+    progress = Progress(
+        phase="done",
+        offline_step=0 if offline is None else 20,
+        online_frames=STEPS[-1],
+        offline_seconds=3.0,
+        online_seconds=7.0,
+        offline_evals=[] if offline is None else [[20, {"return": offline, "return_std": 0.0}]],
+        online_evals=[[step, {"return": value, "return_std": 0.0}] for step, value in zip(STEPS, curve)],
+    )
+    dataset = FakeDataset(f"esr/reacher-top_left/{LEVEL}-v0", "minari")
+    return run_summary(config(algo, seed), get_task_pair("reacher"), dataset, progress, process_seconds=12.0)
+
+
+def write_job(sweep: Path, algo: str, seed: int, *, result: dict | None = None, lock_pid: int | None = None) -> Path:
+    """A grid point's folder (``hydra.job.override_dirname``) as the recipe writes it: config.yaml,
+    overrides.yaml, summary.json once finished, a ``.lock`` holding a pid."""
+    job = sweep / f"algo={algo},env=reacher,seed={seed}"
+    job.mkdir(parents=True)
+    (job / "overrides.yaml").write_text(yaml.safe_dump(["env=reacher", f"algo={algo}", f"seed={seed}"]))
+    (job / "config.yaml").write_text(yaml.safe_dump(config(algo, seed)))
+    if result is not None:
+        (job / "summary.json").write_text(json.dumps(result))
+    if lock_pid is not None:
+        (job / ".lock").write_text(f"{lock_pid}\n")
+    return job
+
+
+def write_multirun(sweep: Path, task: list[str], params: dict | None = None) -> None:
+    base = {**config("esr", 0), "hydra": {"overrides": {"task": task}, "sweeper": {"params": params}}}
+    (sweep / "multirun.yaml").write_text(yaml.safe_dump(base))
+
+
+@pytest.fixture
+def sweep_dir(tmp_path) -> Iterator[Path]:
+    """Grid reacher x {esr, sac} x seeds 0-3: esr all finished; sac 0 finished, 1 running, 2 failed, 3 missing."""
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=esr,sac", "seed=range(0,4)"])
+    for seed in range(4):
+        write_job(sweep, "esr", seed, result=summary("esr", seed, ESR_OFFLINE[seed], ESR_CURVES[seed]))
+    write_job(sweep, "sac", 0, result=summary("sac", 0, None, SAC_CURVE))
+    running = write_job(sweep, "sac", 1, lock_pid=os.getpid())
+    write_job(sweep, "sac", 2, lock_pid=os.getpid())  # a lock file nobody holds: the run died
+    with (running / ".lock").open("a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held, as a live RunDirectory holds it
+        yield sweep
+
+
+def statuses(sweep) -> dict[tuple[str, int], str]:
+    return {(r.point.algo, r.point.seed): r.status for r in sweep.records}
+
+
+def test_every_grid_point_gets_its_status(sweep_dir):
+    sweep = scan_sweep(sweep_dir)
+    assert sweep.expected_from == "multirun.yaml"
+    assert statuses(sweep) == {
+        **{("esr", seed): "finished" for seed in range(4)},
+        ("sac", 0): "finished",
+        ("sac", 1): "running",
+        ("sac", 2): "failed",
+        ("sac", 3): "missing",
+    }
+    assert {r.point.level for r in sweep.records} == {LEVEL}
+
+
+def test_an_empty_grid_folder_is_a_failed_point(sweep_dir):
+    (sweep_dir / "algo=sac,env=reacher,seed=3").mkdir()  # the job stopped before its run began
+    record = {(r.point.algo, r.point.seed): r for r in scan_sweep(sweep_dir).records}[("sac", 3)]
+    assert record.status == "failed" and "no config.yaml" in record.note
+
+
+def test_without_multirun_yaml_the_grid_is_inferred_from_the_folders(sweep_dir):
+    (sweep_dir / "multirun.yaml").unlink()
+    sweep = scan_sweep(sweep_dir)
+    assert sweep.expected_from == "folders"
+    assert statuses(sweep)[("sac", 3)] == "missing"  # esr ran seed 3, so sac should have
+    assert statuses(sweep)[("sac", 2)] == "failed"
+
+
+def test_report_tables_hold_the_hand_computed_iqm(sweep_dir, tmp_path):
+    text, data = write_sweep_report(scan_sweep(sweep_dir), tmp_path / "out", reps=REPS)
+    esr = data["final"]["algos"]["esr"]["envs"][CELL]
+    assert esr["online"]["iqm"] == pytest.approx(25.0)
+    assert esr["offline"]["iqm"] == pytest.approx(2.5)
+    low, high = esr["online"]["iqm_ci"]
+    assert low <= 25.0 <= high
+    assert data["area_under_curve"]["algos"]["esr"]["envs"][CELL]["online"]["iqm"] == pytest.approx(14.5)
+    sac = data["final"]["algos"]["sac"]["envs"][CELL]
+    assert sac["offline"] is None and sac["online"]["iqm"] == pytest.approx(5.0) and sac["online"]["seeds"] == 1
+    assert f"| {CELL} | 2.5 [" in text and "→ 25.0 [" in text
+    # Every esr seed beats sac's one seed: P(esr > sac) = 1; only ESR rows are compared.
+    (improvement,) = data["probability_of_improvement"]
+    assert (improvement["x"], improvement["y"], improvement["cell"]) == ("esr", "sac", CELL)
+    assert improvement["probability"] == pytest.approx(1.0)
+    assert (improvement["runs_x"], improvement["runs_y"]) == (4, 1)
+
+
+def test_report_lists_missing_running_and_failed_points_and_writes_its_files(sweep_dir, tmp_path):
+    out = tmp_path / "out"
+    text, data = write_sweep_report(scan_sweep(sweep_dir), out, reps=REPS)
+    not_finished = text.split("## Runs not in the tables")[1]
+    for status, seed in (("Missing", 3), ("Running", 1), ("Failed", 2)):
+        section = not_finished.split(f"### {status} (1)")[1].split("###")[0]
+        assert f"env=reacher algo=sac level={LEVEL} seed={seed}" in section
+    assert data["counts"] == {"finished": 5, "running": 1, "failed": 1, "missing": 1}
+    points = {(p["algo"], p["seed"]): p["status"] for p in data["points"]}
+    assert points[("sac", 3)] == "missing" and points[("sac", 2)] == "failed"
+    assert (out / "report.md").read_text() == text
+    assert json.loads((out / "report.json").read_text())["counts"] == data["counts"]
+    png = out / data["curves"][CELL]["png"]
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert data["curves"][CELL]["steps"] == list(STEPS)
+    assert f"]({data['curves'][CELL]['png']})" in text
+
+
+def test_swept_keys_beyond_the_four_become_variants_of_the_method(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["algo=esr", "seed=0,1"], params={"network.num_members": "2,4"})
+    points, variant_keys = expected_points(sweep / "multirun.yaml")
+    assert variant_keys == ["network.num_members"]
+    assert sorted(p.method for p in points) == ["esr[network.num_members=2]"] * 2 + ["esr[network.num_members=4]"] * 2
+    job = write_job(sweep, "esr", 0, result=summary("esr", 0, 1.0, [1.0, 2.0]))
+    (job / "overrides.yaml").write_text(yaml.safe_dump(["algo=esr", "seed=0", "network.num_members=4"]))
+    record = read_run(job, variant_keys)
+    assert record.status == "finished" and record.point.method == "esr[network.num_members=4]"
+    assert sum(r.status == "missing" for r in scan_sweep(sweep).records) == 3
+
+
+def test_command_line_writes_the_report_into_the_sweep(sweep_dir, capsys):
+    spec = importlib.util.spec_from_file_location("report_cli", Path(__file__).parents[2] / "recipes" / "report.py")
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    assert cli.main([str(sweep_dir), "--reps", str(REPS), "--quiet"]) == 0
+    assert cli.main([str(sweep_dir), "--reps", str(REPS), "--quiet", "--strict"]) == 1  # 3 points unfinished
+    assert (sweep_dir / "report" / "report.md").is_file()
+    assert (sweep_dir / "report" / "curves").is_dir()
+    # The report folder inside the sweep is not mistaken for a run on the second call.
+    data = json.loads((sweep_dir / "report" / "report.json").read_text())
+    assert data["unreadable"] == [] and data["counts"]["finished"] == 5
+    assert "1 missing" in capsys.readouterr().out

@@ -1,0 +1,676 @@
+"""One report for a Hydra multirun sweep of the recipe: tables, curves, probabilities of improvement.
+
+A sweep folder (``hydra.sweep.dir``) holds one run folder per grid point, each with the recipe's
+``config.yaml`` (resolved config), ``summary.json`` once the run has finished (see
+:func:`torchrl_esr.train.summary.run_summary`) and Hydra's ``.hydra/`` (``config.yaml``,
+``overrides.yaml``); Hydra also writes ``multirun.yaml`` in the sweep folder.
+
+A grid point is ``(env, algo, level, seed)`` plus the values of any other swept key (e.g.
+``network.num_members``), which join the algorithm's name as ``esr[network.num_members=4]``.
+Every point has a status:
+
+- ``finished``: ``summary.json`` exists and holds an online evaluation;
+- ``running``: no ``summary.json`` and a ``.lock`` file held by a live process (an ``fcntl``
+  lock on it, as :class:`~torchrl_esr.train.run_dir.RunDirectory` takes; a live pid written in
+  it where the file system has no flock). Locks are seen from this host only;
+- ``failed``: no ``summary.json`` (or an unusable one) and no live lock;
+- ``missing``: an expected point without a folder. The expected points are the product of the
+  swept values of ``multirun.yaml`` (``hydra.overrides.task`` and ``hydra.sweeper.params``; a
+  key not swept takes its single override or the sweep's base config). Without
+  ``multirun.yaml`` they are inferred from the folders found: per env, the product of the
+  algorithms, levels, seeds and variants seen for it.
+
+Group overrides name their option, and the option's ``name`` field is assumed to equal it
+(``env=reacher`` is ``env.name: reacher``, ``algo=esr`` is ``algo.name: esr``), as in
+``recipes/config``.
+
+Scores: the evaluation's ``score`` where the env
+family has one (success x 100), else ``return``; offline = last evaluation on M_i (none for
+methods without pre-training), online = last evaluation on M_j, area = mean over the online
+evaluations (the area under the learning curve divided by its length, for evenly spaced
+evaluations). Aggregates are :mod:`torchrl_esr.report.aggregate`'s IQM with stratified-bootstrap
+intervals over seeds; the probability of improvement is rliable's
+(``metrics.probability_of_improvement``, Mann-Whitney U) with its stratified-bootstrap interval.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import itertools
+import json
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from torchrl_esr.report.aggregate import (
+    DEFAULT_CONFIDENCE,
+    DEFAULT_REPS,
+    _rliable,
+    _seeded_numpy_global_rng,
+    aggregate_curves,
+)
+from torchrl_esr.report.aggregate_plot import plot_aggregate_curves
+from torchrl_esr.report.table import format_score_table, score_summary
+
+__all__ = [
+    "GridPoint",
+    "RunRecord",
+    "Sweep",
+    "expected_points",
+    "is_esr",
+    "probability_of_improvement",
+    "read_run",
+    "run_score",
+    "scan_sweep",
+    "write_sweep_report",
+]
+
+STATUSES = ("finished", "running", "failed", "missing")
+METRICS = ("score", "return")  # the first one an evaluation has is the run's score
+LOCK_NAME = ".lock"
+MULTIRUN_FILE = "multirun.yaml"
+HYDRA_DIR = ".hydra"
+# Grid keys -> where they live in the resolved config; override keys that set them.
+GRID_KEYS = {"env": ("env", "name"), "algo": ("algo", "name"), "level": ("dataset", "level"), "seed": ("seed",)}
+OVERRIDE_KEYS = {
+    "env": "env",
+    "env.name": "env",
+    "algo": "algo",
+    "algo.name": "algo",
+    "dataset.level": "level",
+    "seed": "seed",
+}
+ESR_PREFIX = "esr"
+
+
+@dataclass(frozen=True, order=True)
+class GridPoint:
+    """One point of a sweep: env pair, algorithm, dataset level, seed and other swept values."""
+
+    env: str
+    algo: str
+    level: str
+    seed: int
+    variant: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def method(self) -> str:
+        """The algorithm with the other swept values, e.g. ``esr[network.num_members=4]``."""
+        if not self.variant:
+            return self.algo
+        return f"{self.algo}[{','.join(f'{k}={v}' for k, v in self.variant)}]"
+
+    @property
+    def cell(self) -> str:
+        """The table row of the point: env pair and data level."""
+        return f"{self.env} · {self.level}"
+
+    @property
+    def label(self) -> str:
+        return f"env={self.env} algo={self.method} level={self.level} seed={self.seed}"
+
+    def as_dict(self) -> dict:
+        return {"env": self.env, "algo": self.algo, "level": self.level, "seed": self.seed, **dict(self.variant)}
+
+
+@dataclass
+class RunRecord:
+    """A grid point and what its folder holds (``path`` is None for a missing point)."""
+
+    point: GridPoint
+    status: str
+    path: Path | None = None
+    summary: dict | None = None
+    note: str | None = None
+
+
+@dataclass
+class Sweep:
+    """Every grid point of a sweep with its status, plus folders that could not be placed."""
+
+    path: Path
+    records: list[RunRecord]
+    expected_from: str  # "multirun.yaml" or "folders"
+    duplicates: list[RunRecord] = field(default_factory=list)  # extra folders of a point already placed
+    unexpected: list[RunRecord] = field(default_factory=list)  # points not in multirun.yaml's grid
+    unreadable: list[tuple[Path, str]] = field(default_factory=list)
+
+    def by_status(self, status: str) -> list[RunRecord]:
+        return [record for record in self.records if record.status == status]
+
+
+def is_esr(method: str) -> bool:
+    """Whether a table row is an ESR variant (its algorithm name starts with ``esr``)."""
+    return method.startswith(ESR_PREFIX)
+
+
+def run_score(metrics: Mapping) -> float:
+    """The headline number of one evaluation: its first metric of :data:`METRICS`."""
+    for name in METRICS:
+        if name in metrics:
+            return float(metrics[name])
+    raise ValueError(f"an evaluation has none of {METRICS}: {sorted(metrics)}")
+
+
+# ------------------------------------------------------------------ the grid
+def _parse_overrides(lines: Iterable[str]) -> list:
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    return OverridesParser.create().parse_overrides(list(lines))
+
+
+def _lookup(config: Mapping, path: Sequence[str]):
+    node = config
+    for key in path:
+        if not isinstance(node, Mapping) or key not in node:
+            return None
+        node = node[key]
+    return node
+
+
+def _grid_key(key: str) -> str:
+    """``env``/``algo``/``level``/``seed`` for an override key that sets one, else the key itself."""
+    return OVERRIDE_KEYS.get(key, key)
+
+
+def expected_points(multirun_file: str | os.PathLike) -> tuple[list[GridPoint], list[str]]:
+    """The grid a ``multirun.yaml`` asks for, and its variant keys (swept keys beyond the four).
+
+    Sweeps in ``hydra.overrides.task`` win over ``hydra.sweeper.params`` for the same key.
+    """
+    multirun = yaml.safe_load(Path(multirun_file).read_text()) or {}
+    hydra_cfg = multirun.get("hydra") or {}
+    params = (hydra_cfg.get("sweeper") or {}).get("params") or {}
+    lines = [f"{key}={value}" for key, value in params.items()]
+    lines += list((hydra_cfg.get("overrides") or {}).get("task") or [])
+    values: dict[str, list[str]] = {}
+    swept: set[str] = set()
+    for override in _parse_overrides(lines):
+        if override.is_delete():
+            continue
+        key = _grid_key(override.key_or_group)
+        if override.is_sweep_override():
+            values[key] = list(override.sweep_string_iterator())
+            swept.add(key)
+        else:
+            values[key] = [override.get_value_element_as_str()]
+            swept.discard(key)
+    for key, path in GRID_KEYS.items():
+        if key not in values:
+            value = _lookup(multirun, path)
+            if value is None:
+                raise ValueError(f"{multirun_file} sets no {'.'.join(path)} and no override of it sweeps or sets it")
+            values[key] = [str(value)]
+    variant_keys = sorted(swept - set(GRID_KEYS))
+    axes = [values[key] for key in GRID_KEYS] + [values[key] for key in variant_keys]
+    points = [
+        GridPoint(env, algo, level, int(seed), tuple(zip(variant_keys, rest)))
+        for env, algo, level, seed, *rest in itertools.product(*axes)
+    ]
+    return sorted(set(points)), variant_keys
+
+
+def _inferred_points(points: Iterable[GridPoint]) -> list[GridPoint]:
+    """Per env, the product of the algorithms (with variants), levels and seeds seen for it."""
+    by_env: dict[str, list[GridPoint]] = {}
+    for point in points:
+        by_env.setdefault(point.env, []).append(point)
+    out = set()
+    for env, found in by_env.items():
+        methods = {(p.algo, p.variant) for p in found}
+        levels = {p.level for p in found}
+        seeds = {p.seed for p in found}
+        out.update(
+            GridPoint(env, algo, level, seed, variant)
+            for (algo, variant), level, seed in itertools.product(methods, levels, seeds)
+        )
+    return sorted(out)
+
+
+# ------------------------------------------------------------------ run folders
+def _pid_alive(lock: Path) -> bool:
+    """Whether the process whose id ``lock`` holds exists (on this host)."""
+    try:
+        match = re.search(r"\d+", lock.read_text())
+    except (OSError, UnicodeDecodeError):
+        return False
+    if match is None:
+        return False
+    try:
+        os.kill(int(match.group()), 0)  # signal 0: only checks that the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # it exists, under another user
+    return True
+
+
+def _lock_is_live(lock: Path) -> bool:
+    """Whether ``lock`` is held: an ``fcntl`` lock on it (the recipe's ``RunDirectory`` takes one),
+    or, where the file system has no flock, a live process id written in it."""
+    if not lock.exists():
+        return False
+    try:
+        with lock.open("a") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(handle, fcntl.LOCK_UN)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return _pid_alive(lock)  # no flock on this file system: trust the pid
+    return False
+
+
+def _overrides_of(run: Path) -> dict[str, str]:
+    """The run's own ``overrides.yaml`` (the recipe's), else Hydra's, else its folder name (``k=v,k=v``)."""
+    files = [file for file in (run / "overrides.yaml", run / HYDRA_DIR / "overrides.yaml") if file.is_file()]
+    if files:
+        lines = yaml.safe_load(files[0].read_text()) or []
+    else:
+        lines = [item for item in run.name.split(",") if "=" in item]
+    return {
+        _grid_key(o.key_or_group): o.get_value_element_as_str()
+        for o in _parse_overrides(lines)
+        if not o.is_delete() and not o.is_sweep_override()
+    }
+
+
+def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults: Mapping | None = None) -> RunRecord:
+    """The grid point and status of one run folder.
+
+    The point comes from the recipe's ``config.yaml``, else Hydra's ``.hydra/config.yaml``
+    (a job that stopped before the recipe wrote its own), with ``overrides.yaml`` (the
+    recipe's, else Hydra's, else the folder name ``key=value,...`` of
+    ``hydra.job.override_dirname``) for what neither holds and for ``variant_keys``, and last
+    ``defaults`` (the sweep's ``multirun.yaml``) for keys the grid does not sweep.
+
+    Raises:
+        ValueError: when the folder says neither env, algo, level nor seed.
+    """
+    run = Path(run)
+    config: dict = {}
+    for file in (run / "config.yaml", run / HYDRA_DIR / "config.yaml"):
+        if file.is_file():
+            config = yaml.safe_load(file.read_text()) or {}
+            break
+    elsewhere = None
+    if not (run / "config.yaml").is_file():  # the recipe stopped at start-up, or wrote its run elsewhere
+        elsewhere = "no config.yaml: the job stopped before its run began" + (
+            f" or wrote it to run_dir={config['run_dir']!r}" if config.get("run_dir") else ""
+        )
+    overrides = _overrides_of(run)
+    fields = {}
+    for key, path in GRID_KEYS.items():
+        value = _lookup(config, path)
+        if value is None or (isinstance(value, str) and "${" in value):
+            value = overrides.get(key)
+        if value is None and defaults is not None:
+            value = _lookup(defaults, path)
+        if value is None:
+            raise ValueError(f"{run}: neither config.yaml nor .hydra/overrides.yaml gives {'.'.join(path)}")
+        fields[key] = str(value)
+    variant = []
+    for key in variant_keys:
+        value = overrides.get(key, _lookup(config, key.lstrip("+~").split(".")))
+        variant.append((key, "?" if value is None else str(value)))
+    point = GridPoint(fields["env"], fields["algo"], fields["level"], int(fields["seed"]), tuple(variant))
+
+    summary_file = run / "summary.json"
+    if summary_file.is_file():
+        try:
+            summary = json.loads(summary_file.read_text())
+        except json.JSONDecodeError as err:
+            return RunRecord(point, "failed", run, note=f"summary.json unreadable ({err})")
+        if not (summary.get("online") or {}).get("score"):
+            return RunRecord(point, "failed", run, summary, note="summary.json holds no online evaluation")
+        return RunRecord(point, "finished", run, summary)
+    if _lock_is_live(run / LOCK_NAME):
+        return RunRecord(point, "running", run)
+    logs = sorted(run.glob("*.log"))
+    note = "no summary.json and no live lock" + (f"; log: {logs[0].name}" if logs else "")
+    if elsewhere is not None:
+        note += f"; {elsewhere}"
+    return RunRecord(point, "failed", run, note=note)
+
+
+def _run_folders(root: Path, skip: Path | None) -> list[Path]:
+    """Folders under ``root`` holding ``config.yaml`` or ``.hydra/`` (not searched further down)."""
+    found = []
+    for current, dirs, files in os.walk(root):
+        here = Path(current)
+        if skip is not None and here.resolve() == skip:
+            dirs[:] = []
+            continue
+        if here != root and ("config.yaml" in files or "overrides.yaml" in files or HYDRA_DIR in dirs):
+            found.append(here)
+            dirs[:] = []
+            continue
+        if here.parent == root and not files and not dirs:  # an empty grid folder: its job stopped at once
+            found.append(here)
+            continue
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))  # .hydra, .submitit, ...
+    return found
+
+
+_RANK = {"finished": 0, "running": 1, "failed": 2}
+
+
+def scan_sweep(sweep_dir: str | os.PathLike, *, skip: str | os.PathLike | None = None) -> Sweep:
+    """Read every run folder of a sweep and give every expected grid point a status.
+
+    Args:
+        sweep_dir: the sweep folder (``hydra.sweep.dir``).
+        skip: a folder under it not to search (the report's own output).
+    """
+    sweep_dir = Path(sweep_dir)
+    if not sweep_dir.is_dir():
+        raise FileNotFoundError(f"sweep folder {sweep_dir} does not exist")
+    multirun = sweep_dir / MULTIRUN_FILE
+    expected, variant_keys = expected_points(multirun) if multirun.is_file() else (None, [])
+    defaults = yaml.safe_load(multirun.read_text()) if multirun.is_file() else None
+    skip_path = Path(skip).resolve() if skip is not None else None
+    found, unreadable = [], []
+    for folder in _run_folders(sweep_dir, skip_path):
+        try:
+            found.append(read_run(folder, variant_keys, defaults))
+        except (ValueError, yaml.YAMLError) as err:
+            unreadable.append((folder, str(err)))
+    placed: dict[GridPoint, RunRecord] = {}
+    duplicates = []
+    for record in sorted(found, key=lambda r: (_RANK[r.status], str(r.path))):
+        if record.point in placed:
+            duplicates.append(record)
+        else:
+            placed[record.point] = record
+    if expected is None:
+        expected_from, expected = "folders", _inferred_points(placed)
+    else:
+        expected_from = MULTIRUN_FILE
+    records = [placed.get(point, RunRecord(point, "missing")) for point in expected]
+    unexpected = [record for point, record in sorted(placed.items()) if point not in set(expected)]
+    return Sweep(sweep_dir, records, expected_from, duplicates, unexpected, unreadable)
+
+
+# ------------------------------------------------------------------ scores
+def _row(record: RunRecord) -> dict:
+    summary = record.summary
+    offline, online = summary.get("offline") or {}, summary["online"]
+    curve = [(int(step), run_score(metrics)) for step, metrics in online.get("evals") or []]
+    if not curve:
+        curve = [(int(online.get("frames") or 0), run_score(online["score"]))]
+    values = [value for _, value in curve]
+    return {
+        **record.point.as_dict(),
+        "method": record.point.method,
+        "cell": record.point.cell,
+        "path": str(record.path),
+        "offline": None if not offline.get("score") else run_score(offline["score"]),
+        "online": run_score(online["score"]),
+        "area": float(np.mean(values)),
+        "curve_steps": [step for step, _ in curve],
+        "curve": values,
+        "offline_seconds": offline.get("seconds"),
+        "online_seconds": online.get("seconds"),
+        "process_seconds": summary.get("process_seconds"),
+    }
+
+
+def _results(rows: Sequence[dict], key: str) -> dict:
+    """``{method: {cell: {"offline": [...] or None, "online": [...]}}}`` for :func:`score_summary`."""
+    results: dict = {}
+    for row in rows:
+        cell = results.setdefault(row["method"], {}).setdefault(row["cell"], {"offline": [], "online": []})
+        cell["online"].append(row[key])
+        if row["offline"] is not None:
+            cell["offline"].append(row["offline"])
+    for per_cell in results.values():
+        for cell in per_cell.values():
+            cell["offline"] = cell["offline"] or None  # no pre-training (e.g. SAC from scratch)
+    return results
+
+
+def probability_of_improvement(
+    scores_x: np.ndarray,
+    scores_y: np.ndarray,
+    *,
+    reps: int = DEFAULT_REPS,
+    confidence: float = DEFAULT_CONFIDENCE,
+    seed: int = 0,
+) -> dict:
+    """rliable's P(X > Y) of ``[runs_x, tasks]`` and ``[runs_y, tasks]`` scores, with its bootstrap CI.
+
+    Returns ``{"probability", "ci": [low, high], "runs_x", "runs_y", "tasks"}``.
+    """
+    scores_x, scores_y = np.asarray(scores_x, dtype=np.float64), np.asarray(scores_y, dtype=np.float64)
+    if scores_x.ndim != 2 or scores_y.ndim != 2 or scores_x.shape[1] != scores_y.shape[1]:
+        raise ValueError(f"scores must be [runs, tasks] with the same tasks; got {scores_x.shape}, {scores_y.shape}")
+    library, metrics = _rliable()
+    with _seeded_numpy_global_rng(seed):
+        points, intervals = library.get_interval_estimates(
+            {"pair": [scores_x, scores_y]},
+            lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
+            reps=reps,
+            confidence_interval_size=confidence,
+        )
+    ci = intervals["pair"]  # [2 (low, high), 1]
+    return {
+        "probability": float(points["pair"][0]),
+        "ci": [float(ci[0, 0]), float(ci[1, 0])],
+        "runs_x": scores_x.shape[0],
+        "runs_y": scores_y.shape[0],
+        "tasks": scores_x.shape[1],
+    }
+
+
+def _improvements(rows: Sequence[dict], **kwargs) -> list[dict]:
+    """P(ESR row > other row) of the final online score, per cell and over the cells both share."""
+    scores: dict[str, dict[str, list[float]]] = {}
+    for row in rows:
+        scores.setdefault(row["method"], {}).setdefault(row["cell"], []).append(row["online"])
+    out = []
+    for x, y in itertools.permutations(scores, 2):
+        if not is_esr(x):
+            continue
+        shared = [cell for cell in scores[x] if cell in scores[y]]
+        for cell in shared:
+            result = probability_of_improvement(
+                np.asarray(scores[x][cell])[:, None], np.asarray(scores[y][cell])[:, None], **kwargs
+            )
+            out.append({"x": x, "y": y, "cell": cell, **result})
+        same_seeds = all(len({len(scores[m][c]) for c in shared}) == 1 for m in (x, y))
+        if len(shared) > 1 and same_seeds:
+            stack = [np.stack([scores[m][c] for c in shared], axis=1) for m in (x, y)]  # [seeds, cells]
+            out.append({"x": x, "y": y, "cell": "all shared", **probability_of_improvement(*stack, **kwargs)})
+    return out
+
+
+def _curves(rows: Sequence[dict], cell: str) -> tuple[np.ndarray, dict[str, np.ndarray], list[str]]:
+    """``(steps [k], {method: [seeds, 1, k]}, notes)`` on the evaluation steps all runs of ``cell`` share."""
+    rows = [row for row in rows if row["cell"] == cell]
+    common = sorted(set.intersection(*(set(row["curve_steps"]) for row in rows)))
+    notes = []
+    if any(row["curve_steps"] != common for row in rows):
+        notes.append(f"{cell}: runs were evaluated at different steps; the curves keep the {len(common)} shared ones")
+    curves: dict[str, list] = {}
+    for row in rows:
+        lookup = dict(zip(row["curve_steps"], row["curve"]))
+        curves.setdefault(row["method"], []).append([lookup[step] for step in common])
+    return np.asarray(common), {m: np.asarray(c)[:, None, :] for m, c in curves.items()}, notes
+
+
+# ------------------------------------------------------------------ writing
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
+
+
+def _status_lines(sweep: Sweep) -> list[str]:
+    lines = []
+    for status in ("missing", "running", "failed"):
+        records = sweep.by_status(status)
+        lines.append(f"### {status.capitalize()} ({len(records)})")
+        lines.append("")
+        if not records:
+            lines.append("none")
+        for record in records:
+            where = "" if record.path is None else f" — `{record.path}`"
+            note = "" if record.note is None else f" ({record.note})"
+            lines.append(f"- {record.point.label}{where}{note}")
+        lines.append("")
+    extra = [
+        *(
+            f"- duplicate of a placed point, not used: {r.point.label} — `{r.path}` ({r.status})"
+            for r in sweep.duplicates
+        ),
+        *(f"- not in multirun.yaml's grid, used: {r.point.label} — `{r.path}` ({r.status})" for r in sweep.unexpected),
+        *(f"- unreadable folder, not used: `{path}` ({why})" for path, why in sweep.unreadable),
+    ]
+    if extra:
+        lines += ["### Other folders", "", *extra, ""]
+    return lines
+
+
+def _per_run_table(rows: Sequence[dict]) -> str:
+    lines = [
+        "| env | level | method | seed | offline | online | area | online curve | process s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
+        curve = ", ".join(f"{v:.1f}" for v in r["curve"])
+        seconds = "—" if r["process_seconds"] is None else f"{r['process_seconds']:.0f}"
+        lines.append(
+            f"| {r['env']} | {r['level']} | {r['method']} | {r['seed']} | {offline} | {r['online']:.1f} | "
+            f"{r['area']:.1f} | {curve} | {seconds} |"
+        )
+    return "\n".join(lines)
+
+
+def _improvement_table(improvements: Sequence[dict]) -> str:
+    if not improvements:
+        return "No ESR row shares a pair and level with another method."
+    lines = ["| ESR row X | other Y | pair · level | P(X > Y) [CI] | seeds X / Y |", "|---|---|---|---|---|"]
+    for item in improvements:
+        low, high = item["ci"]
+        lines.append(
+            f"| {item['x']} | {item['y']} | {item['cell']} | {item['probability']:.2f} [{low:.2f}, {high:.2f}] | "
+            f"{item['runs_x']} / {item['runs_y']} |"
+        )
+    return "\n".join(lines)
+
+
+def write_sweep_report(
+    sweep: Sweep,
+    out: str | os.PathLike,
+    *,
+    reps: int = DEFAULT_REPS,
+    confidence: float = DEFAULT_CONFIDENCE,
+    seed: int = 0,
+    command: str | None = None,
+) -> tuple[str, dict]:
+    """Write ``report.md``, ``report.json`` and ``curves/<pair>__<level>.png`` under ``out``.
+
+    Returns the Markdown text and the JSON dict that were written.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    kwargs = {"reps": reps, "confidence": confidence, "seed": seed}
+    finished = sorted(
+        sweep.by_status("finished") + [r for r in sweep.unexpected if r.status == "finished"], key=lambda r: r.point
+    )
+    rows = [_row(record) for record in finished]
+    counts = {status: len(sweep.by_status(status)) for status in STATUSES}
+    head = [
+        f"# Sweep report: `{sweep.path}`",
+        "",
+        *([f"`{command}`", ""] if command else []),
+        f"Grid points ({len(sweep.records)}, from {sweep.expected_from}): "
+        + ", ".join(f"{counts[s]} {s}" for s in STATUSES)
+        + ". Score = the evaluation's `score` where the env family has one (success x 100), else `return`.",
+        "",
+    ]
+    data: dict = {
+        "sweep": str(sweep.path),
+        "expected_from": sweep.expected_from,
+        "counts": counts,
+        "points": [
+            {
+                **r.point.as_dict(),
+                "method": r.point.method,
+                "status": r.status,
+                "path": None if r.path is None else str(r.path),
+                "note": r.note,
+            }
+            for r in sweep.records
+        ],
+        "duplicates": [str(r.path) for r in sweep.duplicates],
+        "unexpected": [str(r.path) for r in sweep.unexpected],
+        "unreadable": [{"path": str(p), "reason": why} for p, why in sweep.unreadable],
+        "final": None,
+        "area_under_curve": None,
+        "probability_of_improvement": [],
+        "curves": {},
+        "runs": rows,
+    }
+    body = []
+    if rows:
+        final = score_summary(_results(rows, "online"), **kwargs)
+        area = score_summary(_results(rows, "area"), **kwargs)
+        improvements = _improvements(rows, **kwargs)
+        figures, notes = [], []
+        for cell in final["envs"]:
+            steps, curves, cell_notes = _curves(rows, cell)
+            notes += cell_notes
+            if len(steps) == 0:
+                notes.append(f"{cell}: the runs share no evaluation step; no curve")
+                continue
+            png = out / "curves" / f"{_slug(cell.replace(' · ', '__'))}.png"
+            plot_aggregate_curves(
+                curves, steps, png, title=f"{cell}: online fine-tuning on M_j", ylabel="IQM evaluation score", **kwargs
+            )
+            figures.append(png.relative_to(out).as_posix())
+            data["curves"][cell] = {
+                "png": figures[-1],
+                "steps": steps.tolist(),
+                "methods": {
+                    m: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds}
+                    for m, agg in aggregate_curves(curves, **kwargs).items()
+                },
+            }
+        data.update(final=final, area_under_curve=area, probability_of_improvement=improvements)
+        body = [
+            "## Offline score on M_i → online score on M_j",
+            "",
+            format_score_table(final),
+            "",
+            "## Area under the online curve (online score averaged over the online evaluations)",
+            "",
+            format_score_table(area),
+            "",
+            "## Probability of improvement of the ESR rows (final online score)",
+            "",
+            _improvement_table(improvements),
+            "",
+            f"rliable's P(X > Y) (Mann-Whitney U over seeds, averaged over tasks), {confidence:.0%} "
+            f"stratified-bootstrap CI with {reps} replications; 'all shared' pools the pairs and levels both rows ran.",
+            "",
+            "## Online learning curves",
+            "",
+            *[f"![{name}]({name})" for name in figures],
+            *[f"- {note}." for note in notes],
+            "",
+            "## Finished runs",
+            "",
+            _per_run_table(rows),
+            "",
+        ]
+    else:
+        body = ["No finished run yet: no table.", ""]
+    text = "\n".join(head + body + ["## Runs not in the tables", "", *_status_lines(sweep)])
+    (out / "report.md").write_text(text)
+    (out / "report.json").write_text(json.dumps(data, indent=2))
+    return text, data

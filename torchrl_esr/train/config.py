@@ -1,0 +1,121 @@
+"""Start-up checks of a run's config: every setting that cannot work stops the run before
+anything is written, with a message naming the setting and the fix."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from torchrl_esr.envs import TaskPair, get_task_pair
+from torchrl_esr.envs.registry import DMC_FAMILIES
+from torchrl_esr.errors import ConfigError
+
+__all__ = ["POSITIVE_SETTINGS", "check_budget", "check_config", "resolve_finetune_data"]
+
+# (setting, lowest valid value): counts, sizes and intervals that must be positive.
+POSITIVE_SETTINGS = (
+    ("pretrain.batch_size", 1),
+    ("pretrain.eval_every", 1),
+    ("pretrain.log_every", 1),
+    ("pretrain.checkpoint_every", 1),
+    ("finetune.frames_per_batch", 1),
+    ("finetune.segment_episodes", 1),
+    ("finetune.batch_size", 1),
+    ("finetune.buffer_size", 1),
+    ("finetune.eval_every", 1),
+    ("eval.episodes", 1),
+)
+NON_NEGATIVE_SETTINGS = ("pretrain.steps", "finetune.frames", "finetune.random_frames", "seed")
+
+
+def _get(cfg: Mapping, dotted: str):
+    value = cfg
+    for key in dotted.split("."):
+        if not isinstance(value, Mapping) or key not in value:
+            return None
+        value = value[key]
+    return value
+
+
+def _require(ok: bool, setting: str, value, rule: str, fix: str | None = None) -> None:
+    if not ok:
+        raise ConfigError(f"{setting} must be {rule}, got {value!r}. Fix: {fix or f'set {setting} to a value {rule}'}.")
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_config(cfg: Mapping) -> TaskPair:
+    """Stop at start-up on settings that cannot work; returns the task pair.
+
+    Examples:
+        >>> from torchrl_esr.errors import ConfigError
+        >>> try:
+        ...     check_config({"env": {"name": "reacher"}, "eval": {"episodes": 0}})
+        ... except ConfigError as error:
+        ...     print(error)
+        eval.episodes must be >= 1, got 0. Fix: set eval.episodes to a value >= 1.
+    """
+    pair = get_task_pair(cfg["env"]["name"])
+    for setting, low in POSITIVE_SETTINGS:
+        value = _get(cfg, setting)
+        if value is not None:
+            _require(_is_number(value) and value >= low, setting, value, f">= {low}")
+    for setting in NON_NEGATIVE_SETTINGS:
+        value = _get(cfg, setting)
+        if value is not None:
+            _require(_is_number(value) and value >= 0, setting, value, ">= 0")
+    threads = cfg.get("threads")
+    _require(threads is None or (_is_number(threads) and threads >= 1), "threads", threads, ">= 1 or null")
+    utd = _get(cfg, "finetune.utd_ratio")
+    if utd is not None:
+        _require(_is_number(utd) and utd > 0, "finetune.utd_ratio", utd, "> 0")
+
+    algo = cfg.get("algo", {})
+    if "num_members" in algo:
+        _require(algo["num_members"] >= 1, "algo.num_members", algo["num_members"], ">= 1", "network.num_members=<n>")
+    if "gamma" in algo:
+        _require(0 < algo["gamma"] <= 1, "algo.gamma", algo["gamma"], "in (0, 1]")
+    if "tau" in algo:
+        _require(0 < algo["tau"] <= 1, "algo.tau", algo["tau"], "in (0, 1]")
+    for key, value in algo.items():
+        if key == "lr" or key.endswith("_lr"):
+            _require(_is_number(value) and value > 0, f"algo.{key}", value, "> 0")
+
+    finetune = cfg.get("finetune", {})
+    if {"segment_episodes", "frames_per_batch"} <= set(finetune):
+        segment = finetune["segment_episodes"] * pair.episode_length
+        if segment % finetune["frames_per_batch"]:
+            raise ConfigError(
+                f"finetune.frames_per_batch ({finetune['frames_per_batch']}) must divide the segment of "
+                f"{finetune['segment_episodes']} episodes x {pair.episode_length} steps. Fix: choose a divisor."
+            )
+    if {"eval_every", "frames_per_batch"} <= set(finetune) and finetune["eval_every"] % finetune["frames_per_batch"]:
+        raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
+    if "data" in finetune:
+        data_mode = resolve_finetune_data(finetune["data"], pair, algo.get("finetune_data"))
+        if data_mode == "relabeled" and pair.family not in DMC_FAMILIES:
+            raise ConfigError(
+                f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric."
+            )
+    return pair
+
+
+def check_budget(cfg: Mapping, *, pretrains: bool) -> None:
+    """A learner that pre-trains needs pre-training steps or a ``pretrained=`` agent."""
+    if pretrains and cfg["pretrain"]["steps"] == 0 and not cfg.get("pretrained"):
+        raise ConfigError(
+            f"pretrain.steps=0 skips pre-training, but algo={cfg['algo']['name']} learns offline first. "
+            "Fix: set pretrain.steps > 0, or pass pretrained=<path to a pretrained.pt> to fine-tune a "
+            "pre-trained agent."
+        )
+
+
+def resolve_finetune_data(mode: str, pair: TaskPair, algo_default: str | None = None) -> str:
+    """``auto``: the algorithm's own choice (``algo.finetune_data``) if it has one, else
+    ``online`` when the reward changes and ``symmetric`` when it does not (AntMaze)."""
+    if mode != "auto":
+        return mode
+    if algo_default:
+        return algo_default
+    return "online" if pair.reward_changes else "symmetric"

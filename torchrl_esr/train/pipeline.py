@@ -1,0 +1,210 @@
+"""The offline -> online pipeline: pre-train on M_i, switch, fine-tune on M_j.
+
+:class:`OfflineToOnline` owns the order of a run and nothing else: it restores a
+checkpoint or a pre-trained agent, runs :func:`~torchrl_esr.train.loop.pretrain`, makes
+the switch (Algorithm 2's start: ``agent.start_finetuning()`` and the fine-tuning RNG
+seed), writes ``pretrained.pt`` and runs :func:`~torchrl_esr.train.loop.finetune`. The
+switch happens in one place, :meth:`OfflineToOnline._enter_online`, whether it is made
+live or restored from a checkpoint of the online phase.
+
+A run killed at any point and resumed ends equal to an uninterrupted one: every
+checkpoint holds the agent, its optimisers, the online buffer, the global RNGs and the
+:class:`~torchrl_esr.train.loop.Progress`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from torchrl.envs import EnvBase
+from torchrl.record.loggers import Logger
+
+from torchrl_esr.envs import TaskPair
+from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
+from torchrl_esr.train.loop import Evaluate, Progress, finetune, pretrain
+from torchrl_esr.train.seeding import seed_everything
+from torchrl_esr.train.stop import NEVER_STOP, StopRequest
+
+__all__ = ["Buffers", "OfflineToOnline", "Schedule"]
+
+FINETUNE_SEED_OFFSET = 1  # fine-tuning reseeds with seed + 1, so pretrained=... repeats a run's online phase
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Budgets and cadences of both phases, from the ``pretrain`` and ``finetune`` config sections."""
+
+    pretrain_steps: int
+    """gradient steps of offline pre-training"""
+    pretrain_eval_every: int
+    """offline evaluation interval, in gradient steps"""
+    pretrain_log_every: int
+    """loss logging interval, in gradient steps"""
+    pretrain_checkpoint_every: int
+    """checkpoint interval, in gradient steps"""
+    finetune_frames: int
+    """online budget, in env steps"""
+    segment_frames: int
+    """env steps per collector segment (whole episodes); checkpoints fall at segment ends"""
+    frames_per_batch: int
+    """env steps the collector returns between update rounds"""
+    utd_ratio: float
+    """gradient updates per collected env step"""
+    random_frames: int
+    """uniformly random actions for the first env steps"""
+    min_buffer: int
+    """online transitions needed before the first update (the batch size)"""
+    finetune_eval_every: int
+    """online evaluation interval, in env steps"""
+
+    @classmethod
+    def from_config(cls, config: Mapping, pair: TaskPair) -> Schedule:
+        pre, fine = config["pretrain"], config["finetune"]
+        return cls(
+            pretrain_steps=pre["steps"],
+            pretrain_eval_every=pre["eval_every"],
+            pretrain_log_every=pre["log_every"],
+            pretrain_checkpoint_every=pre["checkpoint_every"],
+            finetune_frames=fine["frames"],
+            segment_frames=fine["segment_episodes"] * pair.episode_length,
+            frames_per_batch=fine["frames_per_batch"],
+            utd_ratio=fine["utd_ratio"],
+            random_frames=config["algo"].get("random_frames") or fine["random_frames"],
+            min_buffer=fine["batch_size"],
+            finetune_eval_every=fine["eval_every"],
+        )
+
+
+@dataclass
+class Buffers:
+    """The replay buffers of a run (see :func:`torchrl_esr.train.builders.make_buffers`)."""
+
+    offline: object
+    """pre-training batches: ``sample()``"""
+    online: object
+    """the transitions collected online (checkpointed)"""
+    finetune: object
+    """fine-tuning batches: ``extend(transitions)`` into ``online``, ``sample()`` (maybe mixed with offline data)"""
+
+
+@dataclass
+class OfflineToOnline:
+    """One run of ESR-O2O (or a baseline): pre-train, switch, fine-tune, with resume.
+
+    Args:
+        agent: the learner.
+        buffers: its replay buffers.
+        make_online_env: ``segment index -> env`` of M_j for collection.
+        evaluate_offline: ``(agent, step) -> metrics`` on M_i.
+        evaluate_online: ``(agent, frames) -> metrics`` on M_j.
+        schedule: budgets and cadences.
+        run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``).
+        seed: the run seed.
+        save_pretrained: ``path -> None``, writes the pre-trained agent after the offline phase.
+        load_pretrained: ``path -> None``, loads a pre-trained agent instead of pre-training.
+        logger: a TorchRL logger (``None``: no logging).
+        show_progress: tqdm bars.
+    """
+
+    agent: Agent
+    buffers: Buffers
+    make_online_env: Callable[[int], EnvBase]
+    evaluate_offline: Evaluate
+    evaluate_online: Evaluate
+    schedule: Schedule
+    run_dir: Path
+    seed: int
+    save_pretrained: Callable[[Path], None]
+    load_pretrained: Callable[[Path], None]
+    logger: Logger | None = None
+    show_progress: bool = True
+
+    @property
+    def pretrained_file(self) -> Path:
+        return Path(self.run_dir) / "pretrained.pt"
+
+    def run(self, *, resume: bool, pretrained: str | Path | None = None, stop: StopRequest = NEVER_STOP) -> Progress:
+        """Train to the end of the online budget; returns the final :class:`Progress`.
+
+        ``resume``: continue from the newest checkpoint in ``run_dir`` if there is one.
+        ``pretrained``: a ``pretrained.pt`` to fine-tune from instead of pre-training.
+        """
+        progress = self._restore() if resume else None
+        if progress is None:
+            progress = Progress()
+            if pretrained:
+                self.load_pretrained(Path(pretrained))
+                self._enter_online(progress, restored=False)
+            elif not self.agent.pretrains:  # e.g. SAC from scratch: online on M_j only
+                self._enter_online(progress, restored=False)
+
+        if progress.phase == "offline":
+            s = self.schedule
+            pretrain(
+                self.agent,
+                self.buffers.offline.sample,
+                progress,
+                steps=s.pretrain_steps,
+                evaluate=self.evaluate_offline,
+                eval_every=s.pretrain_eval_every,
+                log_every=s.pretrain_log_every,
+                checkpoint=lambda: self._checkpoint(progress),
+                checkpoint_every=s.pretrain_checkpoint_every,
+                logger=self.logger,
+                show_progress=self.show_progress,
+                stop=stop,
+            )
+            self.save_pretrained(self.pretrained_file)
+            self._enter_online(progress, restored=False)
+
+        if progress.phase == "online":
+            s = self.schedule
+            finetune(
+                self.agent,
+                self.make_online_env,
+                self.buffers.finetune,
+                progress,
+                frames=s.finetune_frames,
+                segment_frames=s.segment_frames,
+                frames_per_batch=s.frames_per_batch,
+                utd_ratio=s.utd_ratio,
+                random_frames=s.random_frames,
+                batch_size=s.min_buffer,
+                evaluate=self.evaluate_online,
+                eval_every=s.finetune_eval_every,
+                checkpoint=lambda: self._checkpoint(progress),
+                logger=self.logger,
+                show_progress=self.show_progress,
+                stop=stop,
+            )
+        return progress
+
+    def _enter_online(self, progress: Progress, *, restored: bool) -> None:
+        """The switch: fine-tuning optimisers (psi frozen for ESR); a live switch also reseeds."""
+        self.agent.start_finetuning()
+        if not restored:
+            progress.phase = "online"
+            seed_everything(self.seed + FINETUNE_SEED_OFFSET)
+
+    def _resumable(self) -> dict:
+        return {
+            "modules": self.agent.state_modules(),
+            "optimizers": self.agent.state_optimizers(),
+            "buffers": {"online": self.buffers.online},
+        }
+
+    def _checkpoint(self, progress: Progress) -> None:
+        save_checkpoint(self.run_dir, {**self._resumable(), "progress": progress.as_dict()})
+
+    def _restore(self) -> Progress | None:
+        """The newest checkpoint's progress, with everything it holds restored; ``None`` if there is none."""
+        last = latest_checkpoint(self.run_dir)
+        if last is None:
+            return None
+        saved = Progress(**read_progress(last))
+        if saved.phase != "offline":
+            self._enter_online(saved, restored=True)  # the checkpoint holds fine-tuning optimisers
+        return Progress(**load_checkpoint(last, self._resumable()))

@@ -1,0 +1,81 @@
+"""A recipe's run under Hydra: which folder it owns, whether it resumes, how many threads.
+
+:func:`open_run` is the one place that reads Hydra's runtime: in a single run the folder
+is ``run_dir``; in a grid (``-m``) it is the grid point's own folder, ``hydra.sweep.dir``
+plus a subfolder named from the point's overrides, the same on every requeue, and
+``resume`` defaults to ``auto``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import OmegaConf
+
+from torchrl_esr.data import OfflineDataset
+from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.pretrained import load_pretrained, read_pretrained, save_pretrained
+from torchrl_esr.train.run_dir import RunDirectory
+from torchrl_esr.train.seeding import job_threads
+
+__all__ = ["open_run", "pretrained_io", "run_dataset"]
+
+IDENTITY_IGNORES = ("lr",)  # algo settings a fine-tuning may change without pre-training again
+
+
+def open_run(config: dict) -> RunDirectory:
+    """Claim this job's run folder (see :class:`~torchrl_esr.train.run_dir.RunDirectory`).
+
+    ``config["run_dir"]`` is set to the folder actually used, and the returned run's
+    ``threads`` to :func:`~torchrl_esr.train.seeding.job_threads` of the launcher.
+    """
+    hydra = HydraConfig.get() if HydraConfig.initialized() else None
+    in_grid = hydra is not None and hydra.mode == RunMode.MULTIRUN
+    if in_grid:
+        config["run_dir"] = hydra.runtime.output_dir
+    launcher = OmegaConf.to_container(hydra.launcher, resolve=True) if in_grid else None
+    run = RunDirectory.open(config["run_dir"], config, resume=config.get("resume"), in_grid=in_grid)
+    run.threads = job_threads(config.get("threads"), launcher)
+    run.overrides = list(hydra.overrides.task) if hydra is not None else None
+    return run
+
+
+def run_dataset(dataset: OfflineDataset, config: Mapping) -> OfflineDataset:
+    """``dataset`` with the normalisation this run uses: its own statistics, or, with
+    ``pretrained=PATH pretrained_normalization=saved``, those the pre-trained agent was trained with."""
+    if config.get("pretrained") and config.get("pretrained_normalization") == "saved":
+        saved = read_pretrained(config["pretrained"])
+        return dataclasses.replace(dataset, obs_mean=saved.obs_mean, obs_std=saved.obs_std)
+    return dataset
+
+
+def pretrained_io(
+    agent: Agent, dataset: OfflineDataset, config: Mapping
+) -> tuple[Callable[[Path], None], Callable[[Path], None]]:
+    """``(save, load)`` of ``agent``'s pre-trained modules, tagged with what they were trained on."""
+    identity = {
+        "env": config["env"]["name"],
+        "algo": {k: v for k, v in config["algo"].items() if k not in IDENTITY_IGNORES},
+        "network": config["network"],
+    }
+
+    statistics = {"dataset_id": dataset.dataset_id, "obs_mean": dataset.obs_mean, "obs_std": dataset.obs_std}
+
+    def save(path: Path) -> None:
+        if not path.exists():  # a resumed run has written it already
+            save_pretrained(path, agent.state_modules(), identity=identity, **statistics)
+
+    def load(path: Path) -> None:
+        load_pretrained(
+            path,
+            agent.state_modules(),
+            identity=identity,
+            **statistics,
+            use_saved_normalization=config.get("pretrained_normalization") == "saved",
+        )
+
+    return save, load

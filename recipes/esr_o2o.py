@@ -37,8 +37,8 @@ def main(cfg: DictConfig) -> None:
     started = time.perf_counter()
     quiet_console()
     config = OmegaConf.to_container(cfg, resolve=True)
-    pair = check_config(config)
     with open_run(config) as run, GracefulStop() as stop:
+        pair = check_config(config)  # a failed check leaves no run folder behind
         if run.finished:
             return print(f"already finished: {run.summary_file}")
         set_threads(run.threads)

@@ -2,6 +2,7 @@
 # python recipes/esr_o2o.py -m experiment=<grid> [hydra/launcher=local|slurm]
 # Offline pre-training on M_i's dataset, then online fine-tuning on M_j.
 defaults:
+  - esr_o2o_schema              # the typed schema (torchrl_esr.train.schema): unknown keys and wrong types stop the run
   - env: reacher
   - algo: esr
   - dataset: project
@@ -38,5 +39,5 @@ hydra:
       override_dirname:
         kv_sep: "="
         item_sep: ","
-        exclude_keys: [resume, progress, threads, experiment, experiment_name, logger.extra, logger.kwargs]
+        exclude_keys: [resume, progress, threads, experiment, experiment_name, logger.extra, logger.kwargs, dataset.root]
   output_subdir: null  # the run writes its own config.yaml and overrides.yaml, never over another run's

@@ -17,6 +17,7 @@ REPO = Path(__file__).resolve().parents[2]
 TINY = [
     "network.num_members=2",
     "network.sf_cells=[16]",
+    "network.critic_cells=[16]",
     "network.head_cells=[16]",
     "network.actor_cells=[16]",
     "pretrain.steps=20",

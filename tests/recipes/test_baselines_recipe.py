@@ -24,6 +24,7 @@ TINY = [
     "env=reacher",
     "network.num_members=2",
     "network.sf_cells=[16]",
+    "network.critic_cells=[16]",
     "network.head_cells=[16]",
     "network.actor_cells=[16]",
     "pretrain.steps=20",

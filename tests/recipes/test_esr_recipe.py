@@ -28,6 +28,7 @@ CONFIG_DIR = str(REPO / "recipes" / "config")
 TINY = [
     "network.num_members=2",
     "network.sf_cells=[16]",
+    "network.critic_cells=[16]",
     "network.head_cells=[16]",
     "network.actor_cells=[16]",
     "pretrain.steps=40",

@@ -14,6 +14,7 @@ import pytest
 import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
@@ -25,6 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"
 TINY = [
     "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
+    "network.critic_cells=[16]",
     "pretrain.steps=40", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
     "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames_per_batch=250",
     "finetune.segment_episodes=1", "eval.episodes=1", "progress=false",
@@ -173,8 +175,8 @@ def test_a_second_process_in_the_same_folder_is_refused(tmp_path):
 
 
 # ------------------------------------------------------------------ real grids (slow)
-def _recipe(*overrides, timeout=900):
-    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
+def _recipe(*overrides, timeout=900, env=None):
+    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False", **(env or {})}
     return subprocess.run(
         [sys.executable, "recipes/esr_o2o.py", *overrides], cwd=REPO, env=env, capture_output=True, text=True,
         timeout=timeout,
@@ -190,17 +192,23 @@ def minari_root(tmp_path_factory):
 
 @pytest.mark.slow
 def test_a_tiny_grid_runs_in_parallel_once_and_reports(minari_root, tmp_path):
+    tiny = OmegaConf.from_dotlist([*TINY, "finetune.frames=1000", "finetune.eval_every=1000", "experiment_name=tiny"])
+    (tmp_path / "conf" / "experiment").mkdir(parents=True)
+    (tmp_path / "conf" / "experiment" / "tiny.yaml").write_text("# @package _global_\n" + OmegaConf.to_yaml(tiny))
     sweep = tmp_path / "sweep"
-    grid = ["-m", "hydra/launcher=local", f"hydra.sweep.dir={sweep}", "algo=esr,sac", "seed=0,1"]
-    common = [f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY]
-    first = _recipe(*grid, *common)
+    grid = [
+        "--config-dir", str(tmp_path / "conf"), "-m", "experiment=tiny", "hydra/launcher=local",
+        f"hydra.sweep.dir={sweep}", "algo=esr,sac", "seed=0,1",
+    ]  # fmt: skip
+    datasets = {"MINARI_DATASETS_PATH": str(minari_root)}
+    first = _recipe(*grid, env=datasets)
     assert first.returncode == 0, first.stderr[-3000:]
     summaries = sorted(sweep.glob("*/summary.json"))
     assert [path.parent.name for path in summaries] == [
         f"algo={algo},seed={seed}" for algo in ("esr", "sac") for seed in (0, 1)
     ]
     stamps = [path.stat().st_mtime_ns for path in summaries]
-    again = _recipe(*grid, *common)
+    again = _recipe(*grid, env=datasets)
     assert again.returncode == 0 and again.stdout.count("already finished") == 4
     assert [path.stat().st_mtime_ns for path in summaries] == stamps  # nothing trained, nothing rewritten
 

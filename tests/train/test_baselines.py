@@ -23,7 +23,7 @@ from torchrl_esr.train.registry import AGENTS
 
 REPO = Path(__file__).resolve().parents[2]
 OBS, ACT = 4, 2
-NETWORK = {"num_members": 2, "sf_cells": [8], "head_cells": [8], "actor_cells": [8]}
+NETWORK = {"num_members": 2, "sf_cells": [8], "head_cells": [8], "actor_cells": [8], "critic_cells": [8]}
 
 
 def algo_config(name: str, **overrides) -> dict:
@@ -324,7 +324,7 @@ def test_paper_scale_gives_esr_author_the_authors_code_budget():
 def test_demo_and_small_budgets_do_not_depend_on_the_algorithm(scale, steps, eval_every, algo):
     config = composed(f"algo={algo}", f"scale={scale}")
     assert (config["pretrain"]["steps"], config["pretrain"]["eval_every"]) == (steps, eval_every)
-    assert "paper_budget" not in config
+    assert config["paper_budget"] is None
 
 
 def test_esr_behaviour_cloning_is_off_in_fine_tuning():

@@ -6,6 +6,7 @@ from torchrl_esr.train.evaluate import evaluate
 from torchrl_esr.train.loop import Progress, finetune, pretrain
 from torchrl_esr.train.pipeline import Buffers, OfflineToOnline, Schedule
 from torchrl_esr.train.run import open_run, pretrained_io, run_dataset
+from torchrl_esr.train.schema import RunConfig  # registers the config schema with Hydra
 from torchrl_esr.train.stop import GracefulStop
 
 __all__ = [
@@ -17,6 +18,7 @@ __all__ = [
     "LossAgent",
     "OfflineToOnline",
     "Progress",
+    "RunConfig",
     "Schedule",
     "evaluate",
     "finetune",

@@ -4,6 +4,7 @@ scale_name: demo
 network:
   num_members: 4       # ensemble size of ensemble methods
   sf_cells: [64, 64]
+  critic_cells: [64, 64]  # the baselines' Q and value networks
   head_cells: [64]
   actor_cells: [64, 64]
 dataset:

@@ -7,6 +7,7 @@ scale_name: paper
 network:
   num_members: 10       # ensemble size of ensemble methods
   sf_cells: [256, 256]
+  critic_cells: [256, 256]  # the baselines' Q and value networks
   head_cells: [256]
   actor_cells: [256, 256]
 dataset:

@@ -7,6 +7,7 @@ scale_name: small
 network:
   num_members: 6         # ensemble size of ensemble methods (paper: stable from n >= 6)
   sf_cells: [128, 128]
+  critic_cells: [128, 128]  # the baselines' Q and value networks
   head_cells: [128]
   actor_cells: [128, 128]
 dataset:

@@ -1,8 +1,8 @@
 """Critic, value and deterministic-actor networks of the baselines, sized by the ``network:`` section.
 
 Widths: actors use ``network.actor_cells``; critics, value functions and the Off2On
-density-ratio network use ``network.sf_cells`` (the width of ESR's per-member MLP, so a
-baseline critic is as wide as one ESR successor-feature member).
+density-ratio network use ``network.critic_cells`` (each scale sets it to the width of one
+ESR successor-feature member, so a baseline critic is as wide as one psi_k).
 """
 
 from __future__ import annotations

@@ -163,7 +163,7 @@ class Off2OnAgent:
         n = self.algo["num_members"]
         loss = Off2OnLoss(
             [copy.deepcopy(member.actor_network) for member in self.members],
-            make_critics(obs_dim, action_dim, self.network["sf_cells"], 2 * n),
+            make_critics(obs_dim, action_dim, self.network["critic_cells"], 2 * n),
             num_members=n,
             alpha_init=self.algo["alpha_init"],
             target_entropy=target_entropy(self.algo["target_entropy"], action_dim),
@@ -175,7 +175,7 @@ class Off2OnAgent:
         self.updater = SoftUpdate(loss, tau=self.algo["tau"])
         self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=self.algo["lr"])
         self._online_policy = Off2OnPolicy.from_loss(loss)
-        self.density_loss = DensityRatioLoss(make_density_ratio(obs_dim, action_dim, self.network["sf_cells"]))
+        self.density_loss = DensityRatioLoss(make_density_ratio(obs_dim, action_dim, self.network["critic_cells"]))
         self.density_optimizer = torch.optim.Adam(trainable_parameters(self.density_loss), lr=self.algo["lr"])
 
     def state_modules(self) -> dict[str, nn.Module]:

@@ -25,8 +25,8 @@ def make_iql_loss(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = loss_class(
         make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["sf_cells"], 2),
-        make_value(obs_dim, network["sf_cells"]),
+        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
+        make_value(obs_dim, network["critic_cells"]),
         num_qvalue_nets=2,
         expectile=algo["expectile"],
         temperature=algo["temperature"],
@@ -46,7 +46,7 @@ def make_cql_loss(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = loss_class(
         make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["sf_cells"], 2),
+        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
         loss_function="l2",
         min_q_weight=algo["min_q_weight"],
         num_random=algo["num_random"],
@@ -76,7 +76,7 @@ def _awac_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, 
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = AWACLoss(
         make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["sf_cells"], 2),
+        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
         awac_lambda=algo["awac_lambda"],
         max_weight=algo["max_weight"],
     )
@@ -135,7 +135,7 @@ def _td3bc_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int,
     actor = make_deterministic_actor(obs_dim, action_spec, network["actor_cells"])
     loss = TD3BCLoss(
         actor,
-        make_critics(obs_dim, action_dim, network["sf_cells"], 2),
+        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
         action_spec=action_spec,
         alpha=algo["alpha"],
         policy_noise=algo["policy_noise"],

@@ -30,7 +30,7 @@ def _sac_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = SACLoss(
         make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["sf_cells"], 2),
+        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
         num_qvalue_nets=2,
         loss_function="l2",
         alpha_init=algo["alpha_init"],
@@ -46,7 +46,7 @@ def _rlpd_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, 
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = REDQLoss(
         make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["sf_cells"], algo["num_members"], layer_norm=True),
+        make_critics(obs_dim, action_dim, network["critic_cells"], algo["num_members"], layer_norm=True),
         num_qvalue_nets=algo["num_members"],
         sub_sample_len=algo["subsample"],
         loss_function="l2",

@@ -80,7 +80,7 @@ class PROTOAgent(BaselineAgent):
         obs_dim, action_dim = self.dims
         online = PROTOLoss(
             copy.deepcopy(offline.actor_network),
-            make_critics(obs_dim, action_dim, self.network["sf_cells"], 2),
+            make_critics(obs_dim, action_dim, self.network["critic_cells"], 2),
             num_qvalue_nets=2,
             loss_function="l2",
             tau_on=self.schedule(0),

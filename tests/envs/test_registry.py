@@ -23,6 +23,10 @@ EXPECTED_PAIRS = {
     "antmaze_large_play": ("antmaze", "large-play", "large-play", 1000, "none"),
     "antmaze_large_diverse": ("antmaze", "large-diverse", "large-diverse", 1000, "none"),
     "reacher": ("reacher", "top_left", "bottom_left", 1000, "big"),
+    "reacher_tl_tr": ("reacher", "top_left", "top_right", 1000, "big"),
+    "reacher_bl_br": ("reacher", "bottom_left", "bottom_right", 1000, "big"),
+    "reacher_tr_tl": ("reacher", "top_right", "top_left", 1000, "big"),
+    "reacher_br_tr": ("reacher", "bottom_right", "top_right", 1000, "big"),
 }
 
 

@@ -15,6 +15,10 @@ PAIRS = [
     "quadruped_roll_fast_run",
     "jaco_tl_bl",
     "reacher",
+    "reacher_tl_tr",
+    "reacher_bl_br",
+    "reacher_tr_tl",
+    "reacher_br_tr",
 ]
 
 

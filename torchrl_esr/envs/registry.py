@@ -101,6 +101,10 @@ TASK_PAIRS: dict[str, TaskPair] = {
         _pair("metaworld_window", "metaworld", "window-open", "window-close", "big"),
         *(_pair(f"antmaze_{task.replace('-', '_')}", "antmaze", task, task, "none") for task in antmaze.TASKS),
         _pair("reacher", "reacher", "top_left", "bottom_left", "big"),
+        _pair("reacher_tl_tr", "reacher", "top_left", "top_right", "big"),
+        _pair("reacher_bl_br", "reacher", "bottom_left", "bottom_right", "big"),
+        _pair("reacher_tr_tl", "reacher", "top_right", "top_left", "big"),
+        _pair("reacher_br_tr", "reacher", "bottom_right", "top_right", "big"),
     )
 }
 

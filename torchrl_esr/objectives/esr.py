@@ -26,6 +26,7 @@ from torchrl.objectives.utils import (
     distance_loss,
 )
 
+from torchrl_esr.modules.ensemble import EnsembleLayerNorm
 from torchrl_esr.modules.features import BasicFeature, FeatureKind
 from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
 
@@ -120,6 +121,13 @@ class ESRLoss(LossModule):
             vmapped call (same numbers; for checks and benchmarks).
         use_prioritized_weights: weigh per-sample losses by the replay buffer's
             ``priority_weight`` when present (``"auto"``) or never (``False``).
+        optimism_beta: ``beta_0`` of the optimistic actor objective (default 0: off). While
+            :attr:`optimistic` is set (from the switch on), the actor maximises
+            ``mean_k Q_k + beta_t std_k Q_k`` over the heads (sample std) instead of ``min_k Q_k``
+            (``docs/method.md`` section 2.9); needs at least two heads.
+        optimism_updates: ``T``: ``beta_t = beta_0 max(0, 1 - t / T)`` after ``t`` optimistic updates,
+            counted in the ``optimism_step`` buffer (saved with the state dict); ``None``: constant
+            ``beta_0``.
 
     ``forward`` returns ``loss_sr`` (0 without graph once psi is frozen), ``loss_qvalue``,
     ``loss_actor``, ``loss_alpha`` and detached diagnostics. :meth:`sr_loss`,
@@ -218,6 +226,8 @@ class ESRLoss(LossModule):
         scalar_output_mode: str | None = None,
         deactivate_vmap: bool = False,
         use_prioritized_weights: bool | Literal["auto"] = "auto",
+        optimism_beta: float = 0.0,
+        optimism_updates: int | None = None,
     ):
         for name, value, choices in (
             ("target", target, ("independent", "min")),
@@ -232,6 +242,10 @@ class ESRLoss(LossModule):
             raise ValueError(f"alpha_init must be positive, got {alpha_init}.")
         if max_alpha is not None and min_alpha is not None and max_alpha < min_alpha:
             raise ValueError(f"max_alpha ({max_alpha}) must be >= min_alpha ({min_alpha}).")
+        if optimism_beta < 0:
+            raise ValueError(f"optimism_beta must be >= 0, got {optimism_beta}.")
+        if optimism_updates is not None and optimism_updates < 1:
+            raise ValueError(f"optimism_updates must be None or >= 1, got {optimism_updates}.")
         super().__init__()
         self._in_keys = None
         self._out_keys = None
@@ -253,6 +267,8 @@ class ESRLoss(LossModule):
         self._batched_q = isinstance(qvalue_network, QHeadEnsemble)
         self.num_members = _ensemble_size(qvalue_network, num_qvalue_nets, "num_qvalue_nets", default=10)
         self.num_sf_members = _ensemble_size(sf_network, num_sf_nets, "num_sf_nets", default=self.num_members)
+        if optimism_beta and self.num_members < 2:
+            raise ValueError("optimism_beta > 0 needs the spread of at least two Q heads; use num_members >= 2.")
         if head_inputs == "own" and self.num_sf_members not in (1, self.num_members):
             raise ValueError(
                 f"The successor-feature ensemble has {self.num_sf_members} members and the Q heads "
@@ -279,6 +295,7 @@ class ESRLoss(LossModule):
         self.deactivate_vmap = deactivate_vmap
 
         self.fixed_alpha = fixed_alpha
+        self.alpha_init = alpha_init
         log_alpha = torch.tensor(math.log(alpha_init))
         if fixed_alpha:
             self.register_buffer("log_alpha", log_alpha)
@@ -289,6 +306,12 @@ class ESRLoss(LossModule):
         self._target_entropy = target_entropy
         self.target_entropy_scale = target_entropy_scale
         self._action_spec = action_spec
+
+        self.optimism_beta = optimism_beta
+        self.optimism_updates = optimism_updates
+        self.optimistic = False
+        if optimism_beta:
+            self.register_buffer("optimism_step", torch.zeros((), dtype=torch.long))
 
         if reduction == "none" and scalar_output_mode is None:
             warnings.warn(
@@ -362,6 +385,40 @@ class ESRLoss(LossModule):
         for p in self.sf_network_params.parameters():
             p.requires_grad_(True)
         self.sr_frozen = False
+
+    # ------------------------------------------------------------------ exploration at the switch
+    @property
+    def optimism_coef(self) -> Tensor:
+        """``beta_t = beta_0 max(0, 1 - t / T)`` of the optimistic actor objective (``docs/method.md`` section 2.9)."""
+        if not self.optimism_beta:
+            return torch.zeros(())
+        if self.optimism_updates is None:
+            return torch.full((), float(self.optimism_beta))
+        return self.optimism_beta * (1 - self.optimism_step / self.optimism_updates).clamp(min=0)
+
+    def reset_temperature(self) -> None:
+        """alpha back to ``alpha_init`` (``docs/method.md`` section 2.9)."""
+        self.log_alpha.data.fill_(math.log(self.alpha_init))
+
+    def reinitialize(self, *, actor: bool = False, qvalue: bool = False) -> list[torch.nn.Parameter]:
+        """Fresh initial weights for the actor and/or the Q heads (their targets copied from them).
+
+        psi is left untouched. Only networks whose parameters the loss evaluates in place (the
+        actor, a :class:`QHeadEnsemble`) can be re-initialised. Returns the parameters that were
+        reset, so that an optimiser can drop their state (``docs/method.md`` section 2.9).
+        """
+        reset = []
+        if actor:
+            reset += _reset_parameters(self.actor_network, "actor")
+            if self.delay_actor:
+                self.target_actor_network_params.data.copy_(self.actor_network_params.data)
+        if qvalue:
+            if not self._batched_q:
+                raise ValueError("Re-initialising the Q heads needs a QHeadEnsemble as qvalue_network.")
+            reset += _reset_parameters(self.qvalue_network, "Q heads")
+            if self.delay_qvalue:
+                self.target_qvalue_network_params.data.copy_(self.qvalue_network_params.data)
+        return reset
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         if self._value_estimator is not None:
@@ -576,9 +633,12 @@ class ESRLoss(LossModule):
     def _actor_terms(self, tensordict: TensorDictBase, action_pi: Tensor, log_prob_pi: Tensor) -> Tensor:
         """Per-sample ``L_actor`` ``[B]``: gradients reach psi and Q through ``a~`` only."""
         psi_pi = self._psi(self._sf_input(tensordict, action_pi), self._detached_sf_params)  # [m, B, d]
-        q_pi = self._q(psi_pi, tensordict, self._detached_qvalue_params).min(0).values  # [(m,) B]
+        q_heads = self._q(psi_pi, tensordict, self._detached_qvalue_params)  # [n, (m,) B]
+        q_pi = (  # [(m,) B]: the heads' upper bound (optimistic, section 2.9) or their minimum
+            q_heads.mean(0) + self.optimism_coef * q_heads.std(0) if self.optimistic else q_heads.min(0).values
+        )
         if self.head_inputs == "all":
-            q_pi = q_pi.mean(0)  # [B]: mean over members of the min over heads
+            q_pi = q_pi.mean(0)  # [B]: mean over members of the heads' bound
         loss = self._alpha * log_prob_pi - q_pi
         if self.bc_coef:
             bc = (action_pi - tensordict.get(self.tensor_keys.action)).pow(2)  # [B, A]
@@ -650,6 +710,24 @@ class ESRLoss(LossModule):
             for name, value in diagnostics.items():
                 td_out.set_non_tensor(name, value)
         return td_out
+
+
+def _reset_parameters(module: torch.nn.Module, name: str) -> list[torch.nn.Parameter]:
+    """Re-draw every parameter of ``module`` in place with its layers' own initialisation."""
+    reset = []
+    for layer in module.modules():
+        own = list(layer.parameters(recurse=False))
+        if not own:
+            continue
+        if isinstance(layer, EnsembleLayerNorm):
+            torch.nn.init.ones_(layer.weight)
+            torch.nn.init.zeros_(layer.bias)
+        elif hasattr(layer, "reset_parameters"):
+            layer.reset_parameters()
+        else:
+            raise ValueError(f"Cannot re-initialise the {name}: {type(layer).__name__} has no reset_parameters().")
+        reset += own
+    return reset
 
 
 def _as_list(network) -> list:

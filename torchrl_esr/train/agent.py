@@ -132,7 +132,12 @@ class ESRAgent(LossAgent):
             ``docs/method.md`` section 2b); ``False``: one step on the sum of the losses.
         carry_optimizer_state: keep the optimiser (and its Adam moments) at the switch instead of
             a fresh one; frozen psi has no gradient, so the optimiser leaves it alone.
-        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options.
+        reset_alpha: at the switch, set alpha back to its initial value (``docs/method.md`` section 2.9).
+        reinit_actor, reinit_qvalue: at the switch, re-initialise the actor and/or the Q heads (and
+            their targets) while psi keeps its pre-trained weights (``docs/method.md`` section 2.9).
+            A carried optimiser drops the state of whatever was reset.
+        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options; with ``optimism_beta`` > 0 the
+            actor turns optimistic at the switch, and every online update advances beta's schedule.
     """
 
     name = "esr"
@@ -147,6 +152,9 @@ class ESRAgent(LossAgent):
         compile: bool = False,
         sequential_updates: bool = False,
         carry_optimizer_state: bool = False,
+        reset_alpha: bool = False,
+        reinit_actor: bool = False,
+        reinit_qvalue: bool = False,
         **loss_kwargs,
     ):
         loss_kwargs.setdefault("head_inputs", networks.head_inputs)
@@ -156,6 +164,8 @@ class ESRAgent(LossAgent):
         loss.make_value_estimator(gamma=gamma)
         self.sequential_updates = sequential_updates
         self.carry_optimizer_state = carry_optimizer_state
+        self.reset_alpha = reset_alpha
+        self.reinit_actor, self.reinit_qvalue = reinit_actor, reinit_qvalue
         super().__init__(loss, networks.actor, lr=lr, tau=tau, compile=compile)
         self.networks = networks
 
@@ -190,13 +200,28 @@ class ESRAgent(LossAgent):
         )
         return TensorDict(metrics, batch_size=[])
 
+    def update(self, batch: TensorDictBase) -> TensorDictBase:
+        metrics = super().update(batch)
+        if self.loss.optimistic:
+            self.loss.optimism_step.add_(1)  # t of beta_t, saved with the loss's state dict
+        return metrics
+
     def start_finetuning(self) -> None:
         """Freeze psi and switch the behaviour-cloning term off: the paper adds BC to the AntMaze
-        actor for pre-training on the dataset, and the authors' released code trains online without it."""
-        self.loss.freeze_successor_features()
-        self.loss.bc_coef = 0.0
+        actor for pre-training on the dataset, and the authors' released code trains online without it.
+        Then the exploration options of ``docs/method.md`` section 2.9, those that are on."""
+        loss = self.loss
+        loss.freeze_successor_features()
+        loss.bc_coef = 0.0
+        reset = loss.reinitialize(actor=self.reinit_actor, qvalue=self.reinit_qvalue)
+        if self.reset_alpha:
+            loss.reset_temperature()
+            reset.append(loss.log_alpha)
+        loss.optimistic = bool(loss.optimism_beta)
         if not self.carry_optimizer_state:
             super().start_finetuning()
+        for parameter in reset:
+            self.optimizer.state.pop(parameter, None)  # a carried optimiser forgets what was reset
 
 
 def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> ESRAgent:
@@ -205,7 +230,10 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
     ``algo.head_layers`` (``null``: ``network.head_cells`` as given) gives the Q heads that many
     hidden layers, each as wide as ``network.head_cells[0]`` (``esr_author``: 2, the released
     code's two 256-wide layers at paper scale). ``algo.target_entropy: auto_half`` is ``-|A|/2``
-    (the paper's, after RLPD), ``auto`` TorchRL's ``-|A|``.
+    (the paper's, after RLPD), ``auto`` TorchRL's ``-|A|``. The exploration options of
+    ``docs/method.md`` section 2.9 (``reset_alpha``, ``reinit_actor``, ``reinit_qvalue``,
+    ``optimism_beta``, ``optimism_updates``) are off where ``algo`` leaves them out (``algo/esr_*.yaml``
+    that set them).
     """
     head_cells = network["head_cells"]
     if algo["head_layers"] is not None:
@@ -240,6 +268,11 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
         fixed_alpha=algo["fixed_alpha"],
         target_entropy="auto" if target_entropy == "auto_half" else target_entropy,
         target_entropy_scale=0.5 if target_entropy == "auto_half" else 1.0,
+        reset_alpha=algo.get("reset_alpha", False),
+        reinit_actor=algo.get("reinit_actor", False),
+        reinit_qvalue=algo.get("reinit_qvalue", False),
+        optimism_beta=algo.get("optimism_beta", 0.0),
+        optimism_updates=algo.get("optimism_updates"),
     )
 
 

@@ -1,0 +1,6 @@
+# reacher_tl_tr: top_left (offline, M_i) -> top_right (online, M_j); 1000-step episodes, reward gap: big.
+name: reacher_tl_tr
+backup_entropy: true
+bc_coef: 0.0
+reward_shift: 0.0
+hparams: locomotion      # baselines use their published MuJoCo-locomotion settings (algo/*.yaml per_hparams)

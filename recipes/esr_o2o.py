@@ -42,11 +42,11 @@ def main(cfg: DictConfig) -> None:
         if run.finished:
             return print(f"already finished: {run.summary_file}")
         set_threads(run.threads)
-        seed_everything(cfg.seed)
 
         # Create the offline dataset of M_i, normalised by its own statistics (or a pre-training's)
         dataset = run_dataset(offline_dataset(config["dataset"], pair), config)
         train_data = normalized(dataset, cfg.env.reward_shift)
+        seed_everything(cfg.seed)  # after the data: a run that collected them goes on like one that read them
 
         # Create the environments of M_i and M_j (normalised like the data) and their evaluators
         envs = make_task_envs(

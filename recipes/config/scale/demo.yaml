@@ -22,7 +22,7 @@ pretrain:
   checkpoint_every: 1000
 finetune:
   data: auto             # auto | online | relabeled | symmetric
-  frames: 6000
+  frames: 14000          # reacher's ESR starts reaching bottom_left after ~8k frames (6k showed no transfer)
   frames_per_batch: 250
   segment_episodes: 2    # checkpoints at the end of every segment of whole episodes
   utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
@@ -31,4 +31,4 @@ finetune:
   buffer_size: 100000
   eval_every: 2000
 eval:
-  episodes: 2
+  episodes: 5            # a half-learned policy reaches from some start states only: 2 episodes read 0 or 1000

@@ -1,5 +1,7 @@
 """Meta-World and AntMaze through make_env."""
 
+import tempfile
+
 import numpy as np
 import pytest
 import torch
@@ -104,3 +106,11 @@ def test_metaworld_scripted_policy_succeeds_and_sets_success():
         successes.append(td["next", "success"].item())
         td = td["next"]
     assert not successes[0] and any(successes)
+
+
+def test_antmaze_leaves_no_model_file_in_the_temp_folder(tmp_path, monkeypatch):
+    pytest.importorskip("gymnasium_robotics")
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # gymnasium-robotics writes next to its temp folder
+    env = make_env("antmaze", "umaze", seed=0)
+    env.rollout(3)  # the env works without the file
+    assert not list(tmp_path.glob("ant_maze*.xml"))

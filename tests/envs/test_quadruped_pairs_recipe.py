@@ -14,28 +14,7 @@ from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.envs import get_task_pair
 
 REPO = Path(__file__).resolve().parents[2]
-TINY = [
-    "network.num_members=2",
-    "network.sf_cells=[16]",
-    "network.critic_cells=[16]",
-    "network.head_cells=[16]",
-    "network.actor_cells=[16]",
-    "pretrain.steps=20",
-    "pretrain.eval_every=20",
-    "pretrain.checkpoint_every=20",
-    "pretrain.log_every=10",
-    "pretrain.batch_size=32",
-    "finetune.batch_size=32",
-    "finetune.frames=1000",
-    "finetune.frames_per_batch=250",
-    "finetune.segment_episodes=1",
-    "finetune.eval_every=1000",
-    "finetune.utd_ratio=0.1",
-    "finetune.data=relabeled",
-    "eval.episodes=1",
-    "progress=false",
-    "threads=1",
-]
+TINY = ["scale=tiny", "finetune.data=relabeled", "progress=false", "threads=1"]
 
 
 @pytest.mark.parametrize("name", ["quadruped_roll_walk", "quadruped_roll_fast_run"])

@@ -20,28 +20,7 @@ from torchrl_esr.report import read_scalars
 
 REPO = Path(__file__).resolve().parents[2]
 DATASET = "esr-demo/reacher-top_left/medium-replay-v0"
-TINY = [
-    "env=reacher",
-    "network.num_members=2",
-    "network.sf_cells=[16]",
-    "network.critic_cells=[16]",
-    "network.head_cells=[16]",
-    "network.actor_cells=[16]",
-    "pretrain.steps=20",
-    "pretrain.eval_every=20",
-    "pretrain.checkpoint_every=20",
-    "pretrain.log_every=10",
-    "pretrain.batch_size=32",
-    "finetune.batch_size=32",
-    "finetune.frames=1000",
-    "finetune.frames_per_batch=250",
-    "finetune.segment_episodes=1",
-    "finetune.eval_every=1000",
-    "finetune.utd_ratio=0.1",
-    "eval.episodes=1",
-    "progress=false",
-    "threads=1",
-]
+TINY = ["env=reacher", "scale=tiny", "progress=false", "threads=1"]  # seconds per run
 FAST = ("sac", "iql", "pex")
 ALGOS = ("sac", "iql", "pex", "cql", "td3bc", "awac", "calql", "proto", "rlpd", "off2on")
 EXTRA = {"sac": ["algo.random_frames=250"], "rlpd": ["algo.num_members=3"], "off2on": ["algo.num_members=2"]}

@@ -25,24 +25,7 @@ from torchrl_esr.train.pretrained import read_pretrained
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = str(REPO / "recipes" / "config")
-TINY = [
-    "network.num_members=2",
-    "network.sf_cells=[16]",
-    "network.critic_cells=[16]",
-    "network.head_cells=[16]",
-    "network.actor_cells=[16]",
-    "pretrain.steps=40",
-    "pretrain.eval_every=20",
-    "pretrain.checkpoint_every=20",
-    "pretrain.log_every=10",
-    "pretrain.batch_size=32",
-    "finetune.batch_size=32",
-    "finetune.frames_per_batch=250",
-    "finetune.segment_episodes=1",
-    "eval.episodes=1",
-    "progress=false",
-    "threads=1",
-]
+TINY = ["scale=tiny", "pretrain.steps=40", "finetune.utd_ratio=1", "progress=false", "threads=1"]
 
 
 @pytest.fixture(scope="module")

@@ -24,13 +24,8 @@ from torchrl_esr.train.run_dir import RunDirectory
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"
-TINY = [
-    "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]", "network.actor_cells=[16]",
-    "network.critic_cells=[16]",
-    "pretrain.steps=40", "pretrain.eval_every=20", "pretrain.checkpoint_every=20", "pretrain.log_every=10",
-    "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames_per_batch=250",
-    "finetune.segment_episodes=1", "eval.episodes=1", "progress=false",
-]  # fmt: skip
+TINY_SETTINGS = ["pretrain.steps=40", "finetune.utd_ratio=1", "progress=false"]  # on top of scale=tiny
+TINY = ["scale=tiny", *TINY_SETTINGS]
 EXPERIMENTS = sorted(path.stem for path in (CONFIG_DIR / "experiment").glob("*.yaml"))
 
 
@@ -137,6 +132,17 @@ def test_a_moved_run_folder_resumes(tmp_path):
         assert run.resuming
 
 
+def test_a_run_started_before_a_setting_was_added_resumes_with_its_neutral_value(tmp_path):
+    with RunDirectory.open(tmp_path / "run", {**CONFIG, "algo": {"name": "esr"}}, resume=False) as run:
+        run.begin()
+    upgraded = {**CONFIG, "algo": {"name": "esr", "reset_alpha": False, "optimism_updates": None}}
+    with RunDirectory.open(tmp_path / "run", upgraded, resume=True) as run:
+        assert run.resuming
+    switched_on = {**CONFIG, "algo": {"name": "esr", "reset_alpha": True}}
+    with pytest.raises(ConfigError, match=r"algo.reset_alpha: '<missing>' -> True"):
+        RunDirectory.open(tmp_path / "run", switched_on, resume=True)
+
+
 def test_a_start_that_never_began_leaves_no_folder_and_a_refused_one_changes_nothing(tmp_path):
     with pytest.raises(RuntimeError), RunDirectory.open(tmp_path / "new", CONFIG, resume=False):
         raise RuntimeError("the dataset could not be built")
@@ -192,9 +198,11 @@ def minari_root(tmp_path_factory):
 
 @pytest.mark.slow
 def test_a_tiny_grid_runs_in_parallel_once_and_reports(minari_root, tmp_path):
-    tiny = OmegaConf.from_dotlist([*TINY, "finetune.frames=1000", "finetune.eval_every=1000", "experiment_name=tiny"])
+    settings = OmegaConf.from_dotlist([*TINY_SETTINGS, "experiment_name=tiny"])
     (tmp_path / "conf" / "experiment").mkdir(parents=True)
-    (tmp_path / "conf" / "experiment" / "tiny.yaml").write_text("# @package _global_\n" + OmegaConf.to_yaml(tiny))
+    (tmp_path / "conf" / "experiment" / "tiny.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - override /scale: tiny\n" + OmegaConf.to_yaml(settings)
+    )
     sweep = tmp_path / "sweep"
     grid = [
         "--config-dir", str(tmp_path / "conf"), "-m", "experiment=tiny", "hydra/launcher=local",

@@ -319,7 +319,7 @@ def test_paper_scale_gives_esr_author_the_authors_code_budget():
     assert (config["finetune"]["eval_every"], config["eval"]["episodes"]) == (5_000, 10)
 
 
-@pytest.mark.parametrize("scale, steps, eval_every", [("demo", 3000, 1000), ("small", 4000, 2000)])
+@pytest.mark.parametrize("scale, steps, eval_every", [("demo", 3000, 1500), ("small", 4000, 2000)])
 @pytest.mark.parametrize("algo", ["esr", "pex", "awac"])
 def test_demo_and_small_budgets_do_not_depend_on_the_algorithm(scale, steps, eval_every, algo):
     config = composed(f"algo={algo}", f"scale={scale}")

@@ -22,6 +22,7 @@ from torchrl.checkpoint import Checkpoint, DumpLoadCheckpointAdapter
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers import SamplerWithoutReplacement
 
+import torchrl_esr.train.checkpoint as checkpoint_module
 from torchrl_esr.train.checkpoint import (
     CHECKPOINT_DIR,
     CheckpointError,
@@ -501,3 +502,17 @@ def test_buffer_sampler_state_and_own_generator_continue_after_restore(tmp_path)
     torch.manual_seed(99)
     load_checkpoint(path, {"buffers": {"rb": restored}}, restore_rng=False)
     assert [restored.sample()["obs"][:, 0].tolist() for _ in range(4)] == expected
+
+
+def test_resuming_hashes_each_file_once(tmp_path, monkeypatch):
+    state = _objects(0)
+    _train(state, 2)
+    saved = save_checkpoint(tmp_path, {**state, "progress": {"step": 2}})
+    hashed = []
+    real_sha256 = checkpoint_module._sha256
+    monkeypatch.setattr(checkpoint_module, "_sha256", lambda file: hashed.append(file) or real_sha256(file))
+
+    latest = latest_checkpoint(tmp_path)
+    assert load_checkpoint(latest, _objects(1), verify=False) == {"step": 2}
+    files = sorted(f for f in saved.rglob("*") if f.is_file() and f.name != "checksums.json")
+    assert sorted(hashed) == files

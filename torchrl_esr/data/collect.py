@@ -238,9 +238,9 @@ def _train_td3(make_env, frames: int, seed: int, cfg: TD3Settings, num_snapshots
                 debt -= 1
         while snapshot_at and collected >= snapshot_at[0]:
             snapshots.append((snapshot_at.pop(0), copy.deepcopy(actor.state_dict())))
-        bar.update(ted.shape[0])
         if returns:
-            bar.set_postfix(episode_return=f"{returns[-1]:.1f}")
+            bar.set_postfix(episode_return=f"{returns[-1]:.1f}", refresh=False)  # drawn by the update
+        bar.update(ted.shape[0])
     bar.close()
     collector.shutdown()
     replay_data = replay.storage.get(torch.arange(len(replay))).exclude("index")

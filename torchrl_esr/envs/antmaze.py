@@ -16,6 +16,7 @@ import gymnasium as gym
 from torchrl.envs import CatTensors, Compose, ExcludeTransform, GymWrapper, TransformedEnv
 
 from torchrl_esr.envs.success import SuccessReader
+from torchrl_esr.third_party import remove_antmaze_model_file
 
 R, G = "r", "g"  # gymnasium_robotics.envs.maze.maps.RESET / GOAL cells
 _U_MAZE_EVAL = [
@@ -71,6 +72,7 @@ def make_antmaze_env(task: str, seed: int, max_steps: int, device="cpu") -> Tran
         reset_target=False,
         max_episode_steps=max_steps,
     )
+    remove_antmaze_model_file(env)
     wrapped = GymWrapper(env, device=device)
     wrapped.set_info_dict_reader(SuccessReader(device=device))
     wrapped.set_seed(seed)

@@ -232,8 +232,8 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
     code's two 256-wide layers at paper scale). ``algo.target_entropy: auto_half`` is ``-|A|/2``
     (the paper's, after RLPD), ``auto`` TorchRL's ``-|A|``. The exploration options of
     ``docs/method.md`` section 2.9 (``reset_alpha``, ``reinit_actor``, ``reinit_qvalue``,
-    ``optimism_beta``, ``optimism_updates``) are off where ``algo`` leaves them out (``algo/esr_*.yaml``
-    that set them).
+    ``optimism_beta``, ``optimism_updates``) are off in ``algo/esr.yaml`` and on in the variants
+    that set them.
     """
     head_cells = network["head_cells"]
     if algo["head_layers"] is not None:
@@ -268,11 +268,11 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
         fixed_alpha=algo["fixed_alpha"],
         target_entropy="auto" if target_entropy == "auto_half" else target_entropy,
         target_entropy_scale=0.5 if target_entropy == "auto_half" else 1.0,
-        reset_alpha=algo.get("reset_alpha", False),
-        reinit_actor=algo.get("reinit_actor", False),
-        reinit_qvalue=algo.get("reinit_qvalue", False),
-        optimism_beta=algo.get("optimism_beta", 0.0),
-        optimism_updates=algo.get("optimism_updates"),
+        reset_alpha=algo["reset_alpha"],
+        reinit_actor=algo["reinit_actor"],
+        reinit_qvalue=algo["reinit_qvalue"],
+        optimism_beta=algo["optimism_beta"],
+        optimism_updates=algo["optimism_updates"],
     )
 
 

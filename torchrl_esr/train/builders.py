@@ -114,11 +114,11 @@ def make_task_envs(
 
 # ---------------------------------------------------------------------------- agents
 def make_agent(algo: Mapping, network: Mapping, pair: TaskPair, *, compile: bool = False) -> Agent:
-    """Build the learner ``algo.agent`` (default ``algo.name``) with sizes from the pair's env specs.
+    """Build the learner ``algo.agent`` (``null``: ``algo.name``) with sizes from the pair's env specs.
 
     Variants of one method (the ESR ablations) share its ``agent`` and differ in settings.
     """
-    builder = agent_builder(algo.get("agent", algo["name"]))
+    builder = agent_builder(algo["agent"] or algo["name"])
     obs_dim, action_dim = env_dims(pair.family)
     return builder(algo, network, obs_dim, action_dim, compile=compile)
 
@@ -135,7 +135,7 @@ def make_buffers(
     pretrain, finetune = config["pretrain"], config["finetune"]
     offline = make_offline_buffer(train_data, pretrain["batch_size"], device=device)
     online = make_online_buffer(finetune["buffer_size"], finetune["batch_size"], device=device)
-    mode = resolve_finetune_data(finetune["data"], pair, config["algo"].get("finetune_data"))
+    mode = resolve_finetune_data(finetune["data"], pair, config["algo"]["finetune_data"])
     mixed = make_finetune_buffer(
         mode,
         online,

@@ -114,7 +114,9 @@ def save_checkpoint(run_dir: str | Path, state: Mapping[str, Any], *, keep_last:
     return path
 
 
-def load_checkpoint(path: str | Path, state_like: Mapping[str, Any], *, restore_rng: bool = True) -> dict:
+def load_checkpoint(
+    path: str | Path, state_like: Mapping[str, Any], *, restore_rng: bool = True, verify: bool = True
+) -> dict:
     """Restore the objects of ``state_like`` in place from the checkpoint at ``path``.
 
     ``state_like`` has the layout of :func:`save_checkpoint`'s ``state`` (its
@@ -122,7 +124,8 @@ def load_checkpoint(path: str | Path, state_like: Mapping[str, Any], *, restore_
     Components of the checkpoint that ``state_like`` does not name are left unread,
     so e.g. ``{"modules": {"actor": actor}}`` with ``restore_rng=False`` loads only a
     pre-trained actor. With ``restore_rng`` (for resuming) the global RNGs are
-    restored last, after everything else.
+    restored last, after everything else. ``verify=False`` skips the checksums, for a
+    ``path`` that :func:`latest_checkpoint` has just verified (each file is hashed once).
 
     Returns:
         The ``progress`` dict saved with the checkpoint.
@@ -136,7 +139,7 @@ def load_checkpoint(path: str | Path, state_like: Mapping[str, Any], *, restore_
     path = Path(path)
     if not path.is_dir():
         raise CheckpointError(f"No checkpoint at {path}. {_RESUME_FIX}")
-    problem = _problem(path)
+    problem = _problem(path) if verify else None
     if problem is not None:
         raise CheckpointError(
             f"Checkpoint {path} is damaged: {problem}. Delete {path} to resume from the checkpoint before it. "
@@ -371,7 +374,12 @@ def _sha256(file: Path) -> str:
 
 
 def _prune(directory: Path, keep_last: int, newest: Path) -> None:
-    """Keep ``newest`` and the newest valid checkpoints before it, ``keep_last`` in all; delete all others."""
+    """Keep ``newest`` and the newest valid checkpoints before it, ``keep_last`` in all; delete all others.
+
+    Validity is the full check, sha256 included: a same-size corruption of the checkpoint
+    before must not be kept as the fallback while a good older one is deleted (it costs a
+    re-hash of one checkpoint per save, ~10% of a save at paper scale).
+    """
     kept = [newest]
     checkpoints = _checkpoints(directory)
     for index in sorted(checkpoints, reverse=True):

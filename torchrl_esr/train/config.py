@@ -93,7 +93,7 @@ def check_config(cfg: Mapping) -> TaskPair:
     if {"eval_every", "frames_per_batch"} <= set(finetune) and finetune["eval_every"] % finetune["frames_per_batch"]:
         raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
     if "data" in finetune:
-        data_mode = resolve_finetune_data(finetune["data"], pair, algo.get("finetune_data"))
+        data_mode = resolve_finetune_data(finetune["data"], pair, algo["finetune_data"])
         if data_mode == "relabeled" and pair.family not in DMC_FAMILIES:
             raise ConfigError(
                 f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric."

@@ -55,7 +55,8 @@ def _log(logger: Logger | None, prefix: str, values: dict[str, float], step: int
 
 
 def _postfix(metrics: dict[str, float], last_eval: dict[str, float] | None) -> dict[str, str]:
-    shown = {k: f"{metrics[k]:.3g}" for k in ("loss_sr", "loss_qvalue", "loss_actor") if k in metrics}
+    # a loss of exactly 0 is one this phase does not train (ESR's frozen psi online): not shown
+    shown = {k: f"{metrics[k]:.3g}" for k in ("loss_sr", "loss_qvalue", "loss_actor") if metrics.get(k)}
     if last_eval:
         shown["eval"] = f"{last_eval['return']:.1f}"
     return shown

@@ -62,7 +62,7 @@ class Schedule:
 
     @classmethod
     def from_config(cls, config: Mapping, pair: TaskPair) -> Schedule:
-        pre, fine = config["pretrain"], config["finetune"]
+        pre, fine, algo = config["pretrain"], config["finetune"], config["algo"]
         return cls(
             pretrain_steps=pre["steps"],
             pretrain_eval_every=pre["eval_every"],
@@ -72,7 +72,7 @@ class Schedule:
             segment_frames=fine["segment_episodes"] * pair.episode_length,
             frames_per_batch=fine["frames_per_batch"],
             utd_ratio=fine["utd_ratio"],
-            random_frames=config["algo"].get("random_frames") or fine["random_frames"],
+            random_frames=fine["random_frames"] if algo["random_frames"] is None else algo["random_frames"],
             min_buffer=fine["batch_size"],
             finetune_eval_every=fine["eval_every"],
         )
@@ -207,4 +207,4 @@ class OfflineToOnline:
         saved = Progress(**read_progress(last))
         if saved.phase != "offline":
             self._enter_online(saved, restored=True)  # the checkpoint holds fine-tuning optimisers
-        return Progress(**load_checkpoint(last, self._resumable()))
+        return Progress(**load_checkpoint(last, self._resumable(), verify=False))  # latest_checkpoint verified it

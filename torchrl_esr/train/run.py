@@ -38,10 +38,14 @@ def open_run(config: dict) -> RunDirectory:
     if in_grid:
         config["run_dir"] = hydra.runtime.output_dir
     launcher = OmegaConf.to_container(hydra.launcher, resolve=True) if in_grid else None
-    run = RunDirectory.open(config["run_dir"], config, resume=config.get("resume"), in_grid=in_grid)
-    run.threads = job_threads(config.get("threads"), launcher)
-    run.overrides = list(hydra.overrides.task) if hydra is not None else None
-    return run
+    return RunDirectory.open(
+        config["run_dir"],
+        config,
+        resume=config.get("resume"),
+        in_grid=in_grid,
+        threads=job_threads(config.get("threads"), launcher),
+        overrides=list(hydra.overrides.task) if hydra is not None else None,
+    )
 
 
 def run_dataset(dataset: OfflineDataset, config: Mapping) -> OfflineDataset:

@@ -29,6 +29,19 @@ from torchrl_esr.errors import ConfigError
 # Settings that may differ between a run and its resumption (a moved folder resumes).
 RESUMABLE_CHANGES = frozenset({"resume", "progress", "threads", "logger", "run_dir"})
 LOCK_FILE = ".lock"
+# Settings added to the configs after runs were started, each with the value that behaves as
+# its absence did: a run whose saved config lacks one resumes when the new config holds that value.
+ADDED_SETTINGS = {
+    "algo.reset_alpha": False,
+    "algo.reinit_actor": False,
+    "algo.reinit_qvalue": False,
+    "algo.optimism_beta": 0.0,
+    "algo.optimism_updates": None,
+    "algo.agent": None,
+    "algo.finetune_data": None,
+    "algo.random_frames": None,
+}
+_ABSENT = "<missing>"
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -38,15 +51,19 @@ def _atomic_write(path: Path, text: str) -> None:
 
 
 def config_differences(old: dict, new: dict, *, ignore: frozenset[str] = frozenset(), prefix: str = "") -> list[str]:
-    """``"key: old -> new"`` for every nested setting that differs (top-level keys in ``ignore`` skipped)."""
+    """``"key: old -> new"`` for every nested setting that differs.
+
+    Top-level keys in ``ignore`` are skipped, and so is a setting of :data:`ADDED_SETTINGS`
+    that ``old`` lacks while ``new`` holds its neutral value.
+    """
     out = []
     for key in sorted(set(old) | set(new)):
         if not prefix and key in ignore:
             continue
-        a, b = old.get(key, "<missing>"), new.get(key, "<missing>")
+        a, b = old.get(key, _ABSENT), new.get(key, _ABSENT)
         if isinstance(a, dict) and isinstance(b, dict):
             out += config_differences(a, b, prefix=f"{prefix}{key}.")
-        elif a != b:
+        elif a != b and not (a == _ABSENT and ADDED_SETTINGS.get(f"{prefix}{key}", _ABSENT) == b):
             out.append(f"{prefix}{key}: {a!r} -> {b!r}")
     return out
 
@@ -68,18 +85,40 @@ class RunDirectory:
     before :meth:`begin` removes what it put in the folder.
     """
 
-    def __init__(self, path: str | Path, config: dict, *, resuming: bool, lock_fd: int):
+    def __init__(
+        self,
+        path: str | Path,
+        config: dict,
+        *,
+        resuming: bool,
+        lock_fd: int,
+        threads: int | None = None,
+        overrides: list[str] | None = None,
+    ):
         self.path = Path(path)
         self.config = config
         self.resuming = resuming
         self._lock_fd: int | None = lock_fd
         self._begun = resuming
-        self.threads: int | None = None  # intra-op threads of this job (set by the opener)
-        self.overrides: list[str] | None = None  # the command-line overrides (written by begin)
+        self.threads = threads  # intra-op threads of this job (None: PyTorch's default)
+        self.overrides = overrides  # the command-line overrides (written by begin)
 
     @classmethod
-    def open(cls, path: str | Path, config: dict, *, resume: bool | str | None, in_grid: bool = False) -> RunDirectory:
-        """Claim ``path`` for a run of ``config``; raises :class:`ConfigError` when that cannot be done safely."""
+    def open(
+        cls,
+        path: str | Path,
+        config: dict,
+        *,
+        resume: bool | str | None,
+        in_grid: bool = False,
+        threads: int | None = None,
+        overrides: list[str] | None = None,
+    ) -> RunDirectory:
+        """Claim ``path`` for a run of ``config``; raises :class:`ConfigError` when that cannot be done safely.
+
+        ``threads`` and ``overrides`` (the command line, written to ``overrides.yaml`` by
+        :meth:`begin`) are carried for the recipe.
+        """
         path = Path(path)
         mode = resume_mode(resume, in_grid=in_grid)
         path.mkdir(parents=True, exist_ok=True)
@@ -108,7 +147,7 @@ class RunDirectory:
             _unlock(path, lock_fd, remove=not saved.exists())
             _remove_if_empty(path)
             raise
-        return cls(path, config, resuming=saved.exists(), lock_fd=lock_fd)
+        return cls(path, config, resuming=saved.exists(), lock_fd=lock_fd, threads=threads, overrides=overrides)
 
     def begin(self) -> None:
         """Record a new run: ``config.yaml`` (resolved) and ``overrides.yaml`` (its command line)."""

@@ -1,12 +1,16 @@
 """The recipe's config, typed: one dataclass per section, a docstring under every field.
 
 The yaml files under ``recipes/config/`` stay the override surface; these classes are the
-schema they are merged onto (registered in Hydra's ConfigStore as ``esr_o2o_schema`` when
-this module is imported), so a
-misspelt key or a value of the wrong type stops the run at start-up with Hydra's message
-naming the key. Values live in the yaml files only: every field here is ``MISSING`` or
-``None``, so nothing is defaulted in code. Algorithm settings differ per method and stay an
-open mapping (``recipes/config/algo/*.yaml``, documented in ``docs/settings.md``).
+schema they are merged onto (registered in Hydra's ConfigStore when this module is
+imported), so a misspelt key or a value of the wrong type stops the run at start-up with
+Hydra's message naming the key. Values live in the yaml files only: every field here is
+``MISSING`` or ``None``, so nothing is defaulted in code.
+
+The ``algo`` group follows Hydra's config-group schema pattern: :class:`AlgoConfig` holds
+what every method has, one subclass per method family adds its own settings, and each is
+stored in the group as ``<name>_schema`` (:data:`ALGO_SCHEMAS`) and named in the defaults of
+``recipes/config/algo/<name>.yaml``: first, or after the parent config whose schema it extends
+(values and sources in ``docs/settings.md``).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
-__all__ = ["RunConfig", "register_configs"]
+__all__ = ["ALGO_SCHEMAS", "AlgoConfig", "RunConfig", "register_configs"]
 
 
 @dataclass
@@ -34,6 +38,222 @@ class EnvConfig:
     """added to every training reward (AntMaze learners use r - 1); evaluation reports the env's reward"""
     hparams: str = MISSING
     """which published settings the baselines use: ``locomotion`` or ``antmaze``"""
+
+
+@dataclass
+class AlgoConfig:
+    """An algorithm (``recipes/config/algo/<name>.yaml``): what every method has or may set."""
+
+    name: str = MISSING
+    """the method's name in run folders, loggers and ``paper_budget``"""
+    agent: str | None = None
+    """the learner's key in ``torchrl_esr.train.registry.AGENTS``; ``null``: ``name``"""
+    finetune_data: str | None = None
+    """what ``finetune.data=auto`` samples: ``online``, ``relabeled`` or ``symmetric``; ``null``: the pair's default"""
+    random_frames: int | None = None
+    """uniformly random actions for the first online env steps; ``null``: ``finetune.random_frames``"""
+    lr: float = MISSING
+    """Adam learning rate of all networks"""
+    tau: float = MISSING
+    """Polyak rate of the target networks"""
+    gamma: float = MISSING
+    """discount factor"""
+
+
+@dataclass
+class ESRConfig(AlgoConfig):
+    """ESR-O2O and its variants (``algo/esr*.yaml``; docs/method.md section 2)."""
+
+    num_members: int = MISSING
+    """ensemble size n: psi members and Q heads (``network.num_members`` unless an ablation fixes it)"""
+    ensemble: str = MISSING
+    """``full`` (n psi, a head on each), ``shared_sr`` (one psi, n heads), ``vanilla`` (one psi, two heads)
+    or ``all_pairs`` (every head reads every psi)"""
+    head: str = MISSING
+    """Q head on psi: ``mlp`` or ``linear`` (Q = psi^T w)"""
+    head_layers: int | None = None
+    """hidden layers of each Q head, each as wide as ``network.head_cells[0]``; ``null``: ``network.head_cells``"""
+    sf_layer_norm: bool = MISSING
+    """LayerNorm after every hidden Linear of psi"""
+    feature: str = MISSING
+    """the basic feature phi: ``observation``, ``next_observation`` or ``observation_action``"""
+    target: str = MISSING
+    """``independent`` (member k bootstraps from its own target) or ``min`` (from the minimum over target heads)"""
+    next_features_for_q: str = MISSING
+    """psi(s', a') of the Q target from ``target`` (psi_bar) or ``online`` (psi)"""
+    term_reduction: str = MISSING
+    """``sum`` or ``mean`` over members, heads and vector entries of a sample's loss"""
+    backup_entropy: bool = MISSING
+    """whether the TD targets carry the entropy term"""
+    sr_grad_from_q: bool = MISSING
+    """whether the Q loss also trains psi (``false``: it sees psi detached)"""
+    bc_coef: float = MISSING
+    """behaviour-cloning weight of the offline actor loss (off online)"""
+    alpha_init: float = MISSING
+    """initial entropy temperature alpha"""
+    fixed_alpha: bool = MISSING
+    """keep alpha at ``alpha_init`` instead of tuning it"""
+    target_entropy: Any = MISSING
+    """``auto_half`` (-|A|/2), ``auto`` (-|A|) or a number"""
+    sequential_updates: bool = MISSING
+    """step psi, then Q, then actor and alpha, each on the updated networks; ``false``: one step on the losses' sum"""
+    carry_optimizer_state: bool = MISSING
+    """keep the Adam moments at the switch to fine-tuning"""
+    reset_alpha: bool = MISSING
+    """set alpha back to ``alpha_init`` when fine-tuning starts"""
+    reinit_actor: bool = MISSING
+    """a fresh actor at the switch (psi kept)"""
+    reinit_qvalue: bool = MISSING
+    """fresh Q heads (and their targets) at the switch (psi kept)"""
+    optimism_beta: float = MISSING
+    """beta_0 > 0: online, the actor maximises mean_k Q_k + beta_t std_k Q_k (0: min_k Q_k)"""
+    optimism_updates: int | None = None
+    """online updates over which beta_t anneals linearly to 0; ``null``: beta_t stays ``optimism_beta``"""
+
+
+@dataclass
+class SACConfig(AlgoConfig):
+    """SAC from scratch on M_j (``algo/sac.yaml``)."""
+
+    alpha_init: float = MISSING
+    """initial entropy temperature alpha (tuned)"""
+    target_entropy: Any = MISSING
+    """``auto_half`` (-|A|/2), ``auto`` (-|A|) or a number"""
+
+
+@dataclass
+class RLPDConfig(SACConfig):
+    """RLPD: SAC with an ensemble of LayerNorm critics (``algo/rlpd.yaml``)."""
+
+    num_members: int = MISSING
+    """critics in the ensemble"""
+    subsample: int = MISSING
+    """target critics sampled per update, whose minimum is the TD target"""
+
+
+@dataclass
+class IQLHparams:
+    """IQL's published settings for one ``env.hparams`` family."""
+
+    expectile: float = MISSING
+    """expectile of the value loss"""
+    temperature: float = MISSING
+    """inverse temperature beta of the AWR actor"""
+
+
+@dataclass
+class IQLConfig(AlgoConfig):
+    """IQL (``algo/iql.yaml``), also the pre-training of PEX and PROTO."""
+
+    expectile: float = MISSING
+    """expectile of the value loss (from ``per_hparams``)"""
+    temperature: float = MISSING
+    """inverse temperature beta of the AWR actor (from ``per_hparams``)"""
+    per_hparams: dict[str, IQLHparams] = MISSING
+    """expectile and temperature per ``env.hparams`` (``locomotion``, ``antmaze``)"""
+
+
+@dataclass
+class PEXConfig(IQLConfig):
+    """PEX: offline IQL, online a frozen pi_0 and a new pi_1 (``algo/pex.yaml``)."""
+
+    inv_temperature: float = MISSING
+    """softmax inverse temperature of the choice between pi_0's and pi_1's action"""
+
+
+@dataclass
+class PROTOConfig(IQLConfig):
+    """PROTO: IQL pre-training, SAC fine-tuning with an annealed trust region (``algo/proto.yaml``)."""
+
+    tau_on_start: float = MISSING
+    """trust-region weight tau_on at the switch"""
+    tau_on_end: float = MISSING
+    """the floor tau_on decays to"""
+    tau_on_steps: int = MISSING
+    """online updates over which tau_on decays linearly to the floor"""
+    alpha_init: float = MISSING
+    """initial SAC temperature alpha of the online phase (tuned)"""
+    target_entropy: Any = MISSING
+    """``auto_half`` (-|A|/2), ``auto`` (-|A|) or a number"""
+
+
+@dataclass
+class CQLConfig(AlgoConfig):
+    """CQL and Cal-QL (``algo/cql.yaml``, ``algo/calql.yaml``), also Off2On's pre-training."""
+
+    min_q_weight: float = MISSING
+    """conservative weight alpha"""
+    num_random: int = MISSING
+    """sampled actions per state in the log-sum-exp"""
+    cql_temperature: float = MISSING
+    """log-sum-exp temperature"""
+    backup_entropy: bool = MISSING
+    """whether the TD backup carries the entropy term (``false``: a deterministic backup)"""
+    target_entropy: Any = MISSING
+    """``auto_half`` (-|A|/2), ``auto`` (-|A|) or a number"""
+
+
+@dataclass
+class Off2OnConfig(CQLConfig):
+    """Off2On: an ensemble of CQL-pre-trained members, SAC fine-tuning, balanced replay (``algo/off2on.yaml``)."""
+
+    num_members: int = MISSING
+    """N: (actor, Q1, Q2) members"""
+    temperature: float = MISSING
+    """T of the balanced-replay priorities w^(1/T)"""
+    alpha_init: float = MISSING
+    """initial SAC temperature alpha of the online phase (tuned)"""
+
+
+@dataclass
+class TD3BCConfig(AlgoConfig):
+    """TD3+BC (``algo/td3bc.yaml``)."""
+
+    alpha: float = MISSING
+    """behaviour-cloning weight: lambda = alpha / mean|Q|"""
+    policy_noise: float = MISSING
+    """std of the target policy smoothing noise"""
+    noise_clip: float = MISSING
+    """clip of that noise"""
+    policy_delay: int = MISSING
+    """critic updates per actor and target update"""
+    exploration_std: float = MISSING
+    """std of the Gaussian action noise online"""
+
+
+@dataclass
+class AWACHparams:
+    """AWAC's published setting for one ``env.hparams`` family."""
+
+    awac_lambda: float = MISSING
+    """temperature lambda of exp(A / lambda)"""
+
+
+@dataclass
+class AWACConfig(AlgoConfig):
+    """AWAC (``algo/awac.yaml``)."""
+
+    awac_lambda: float = MISSING
+    """temperature lambda of exp(A / lambda) (from ``per_hparams``)"""
+    per_hparams: dict[str, AWACHparams] = MISSING
+    """lambda per ``env.hparams`` (``locomotion``, ``antmaze``)"""
+    max_weight: float = MISSING
+    """clamp of exp(A / lambda)"""
+
+
+# algo/<name>.yaml -> its schema, stored in the ``algo`` group as ``<name>_schema``.
+ALGO_SCHEMAS: dict[str, type[AlgoConfig]] = {
+    "esr": ESRConfig,
+    "sac": SACConfig,
+    "rlpd": RLPDConfig,
+    "iql": IQLConfig,
+    "pex": PEXConfig,
+    "proto": PROTOConfig,
+    "cql": CQLConfig,
+    "off2on": Off2OnConfig,
+    "td3bc": TD3BCConfig,
+    "awac": AWACConfig,
+}
 
 
 @dataclass
@@ -146,8 +366,8 @@ class RunConfig:
 
     env: EnvConfig = field(default_factory=EnvConfig)
     """the task pair"""
-    algo: dict[str, Any] = field(default_factory=dict)
-    """the method's settings (``recipes/config/algo/<name>.yaml``)"""
+    algo: AlgoConfig = MISSING
+    """the method's settings (``recipes/config/algo/<name>.yaml``, a subclass of :class:`AlgoConfig`)"""
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     """the offline data of M_i"""
     network: NetworkConfig = field(default_factory=NetworkConfig)
@@ -187,12 +407,17 @@ class RunConfig:
 
 
 def register_configs() -> None:
-    """Store the schema in Hydra's ConfigStore as ``esr_o2o_schema`` (the recipe's first default).
+    """Store the schemas in Hydra's ConfigStore: ``esr_o2o_schema`` (the recipe's first default)
+    and, in the ``algo`` group, ``<name>_schema`` of :data:`ALGO_SCHEMAS` (a default of
+    ``algo/<name>.yaml``).
 
     Done when :mod:`torchrl_esr.train` is imported, so composing the recipe's config with
     Hydra's compose API works as soon as the package is.
     """
-    ConfigStore.instance().store(name="esr_o2o_schema", node=RunConfig)
+    store = ConfigStore.instance()
+    store.store(name="esr_o2o_schema", node=RunConfig)
+    for name, schema in ALGO_SCHEMAS.items():
+        store.store(group="algo", name=f"{name}_schema", node=schema)
 
 
 register_configs()

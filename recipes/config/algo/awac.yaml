@@ -1,4 +1,7 @@
 # AWAC (Nair et al., 2020): advantage-weighted actor, SAC-style twin-Q TD critic (docs/method.md section 5).
+defaults:
+  - awac_schema
+  - _self_
 name: awac
 awac_lambda: ${.per_hparams.${env.hparams}.awac_lambda}  # temperature lambda of exp(A / lambda)
 per_hparams:

@@ -1,6 +1,9 @@
 # IQL (Kostrikov et al., 2022) with TorchRL's IQLLoss; the same losses offline and online (docs/method.md section 5).
 # Critics (twin Q, V) are network.sf_cells wide, the actor network.actor_cells.
 # Expectile and temperature follow the env's published setting set (env.hparams; docs/settings.md).
+defaults:
+  - iql_schema
+  - _self_
 name: iql
 expectile: ${.per_hparams.${env.hparams}.expectile}
 temperature: ${.per_hparams.${env.hparams}.temperature}  # inverse temperature beta of the AWR actor

@@ -1,6 +1,9 @@
 # RLPD (Ball et al., 2023): SAC from scratch with num_members LayerNorm critics, target = min of
 # `subsample` sampled target critics, actor on the mean of all, symmetric sampling (docs/method.md section 5).
 # No offline pre-training; critics are network.sf_cells wide.
+defaults:
+  - rlpd_schema
+  - _self_
 name: rlpd
 num_members: 10          # RLPD / docs/method.md
 subsample: 2             # RLPD / docs/method.md

@@ -1,5 +1,8 @@
 # SAC from scratch on M_j (docs/method.md section 5): no pre-training, online transitions only.
 # The no-pre-training reference; twin critics network.sf_cells wide, actor network.actor_cells.
+defaults:
+  - sac_schema
+  - _self_
 name: sac
 alpha_init: 1.0          # SAC v2
 target_entropy: auto     # -|A|; SAC v2

@@ -1,5 +1,8 @@
 # TD3+BC (Fujimoto & Gu, 2021) with TorchRL's TD3BCLoss; the same loss offline and online.
 # Deterministic tanh actor network.actor_cells wide, twin critics network.sf_cells.
+defaults:
+  - td3bc_schema
+  - _self_
 name: td3bc
 alpha: 2.5               # lambda = alpha / mean|Q|; TD3+BC paper
 policy_noise: 0.2        # target policy smoothing noise; TD3+BC paper

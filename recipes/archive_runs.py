@@ -1,0 +1,29 @@
+"""Keep a grid's finished runs across machines (see :mod:`torchrl_esr.report.archive`).
+
+    python recipes/archive_runs.py multirun/reward_gap benchmarks/results/reward_gap            # after runs finish
+    python recipes/archive_runs.py --restore benchmarks/results/reward_gap multirun/reward_gap  # on a new machine
+
+The first copies each finished run's summary, configs, CSV metrics and plot (no checkpoints)
+to the archive, to be committed; the second puts them back, so the same grid command trains
+only the points that have not finished.
+"""
+
+import argparse
+
+from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("source", help="the sweep folder (or, with --restore, the archive)")
+    parser.add_argument("destination", help="the archive (or, with --restore, the sweep folder)")
+    parser.add_argument("--restore", action="store_true", help="copy an archive back into a sweep folder")
+    args = parser.parse_args(argv)
+    copy = restore_finished_runs if args.restore else archive_finished_runs
+    copied = copy(args.source, args.destination)
+    print(f"{len(copied)} finished run(s) copied to {args.destination}" + "".join(f"\n  {p}" for p in copied))
+
+
+if __name__ == "__main__":
+    main()

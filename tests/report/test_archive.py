@@ -1,0 +1,61 @@
+"""Archiving a grid's finished runs and restoring them on another machine."""
+
+import json
+
+import pytest
+import yaml
+
+from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
+from torchrl_esr.train.run_dir import RunDirectory
+
+CONFIG = {"env": {"name": "reacher"}, "algo": {"name": "esr"}, "seed": 0, "resume": None}
+
+
+def _run(folder, *, finished: bool):
+    (folder / "checkpoints" / "checkpoint-000000000000").mkdir(parents=True)
+    (folder / "checkpoints" / "checkpoint-000000000000" / "state.pt").write_bytes(b"x" * 1000)
+    (folder / "pretrained.pt").write_bytes(b"y" * 1000)
+    (folder / "logs" / "metrics" / "scalars").mkdir(parents=True)
+    (folder / "logs" / "metrics" / "scalars" / "online_eval_return.csv").write_text("1000,5.0\n")
+    (folder / "config.yaml").write_text(yaml.safe_dump(CONFIG))
+    (folder / "overrides.yaml").write_text(yaml.safe_dump(["algo=esr", "seed=0"]))
+    if finished:
+        (folder / "summary.json").write_text(json.dumps({"online": {"evals": [[1000, {"return": 5.0}]]}}))
+
+
+def test_only_finished_runs_and_their_small_files_are_archived_then_restored(tmp_path):
+    sweep = tmp_path / "multirun" / "grid"
+    _run(sweep / "algo=esr,seed=0", finished=True)
+    _run(sweep / "algo=esr,seed=1", finished=False)
+    (sweep / "multirun.yaml").write_text("hydra: {}\n")
+    archive = tmp_path / "results" / "grid"
+
+    assert archive_finished_runs(sweep, archive) == [archive / "algo=esr,seed=0"]
+    kept = sorted(p.relative_to(archive).as_posix() for p in archive.rglob("*") if p.is_file())
+    assert kept == [
+        "algo=esr,seed=0/config.yaml",
+        "algo=esr,seed=0/logs/metrics/scalars/online_eval_return.csv",
+        "algo=esr,seed=0/overrides.yaml",
+        "algo=esr,seed=0/summary.json",
+        "multirun.yaml",
+    ]
+    assert archive_finished_runs(sweep, archive) == []  # already there: nothing copied or overwritten
+
+    machine_b = tmp_path / "elsewhere" / "multirun" / "grid"
+    assert restore_finished_runs(archive, machine_b) == [machine_b / "algo=esr,seed=0"]
+    with RunDirectory.open(machine_b / "algo=esr,seed=0", CONFIG, resume=None, in_grid=True) as run:
+        assert run.finished  # the grid skips it
+
+
+def test_restore_keeps_a_run_the_sweep_already_holds(tmp_path):
+    archive, sweep = tmp_path / "archive", tmp_path / "sweep"
+    _run(archive / "algo=esr,seed=0", finished=True)
+    _run(sweep / "algo=esr,seed=0", finished=False)  # resumed here, not yet finished
+    assert restore_finished_runs(archive, sweep) == []
+    assert not (sweep / "algo=esr,seed=0" / "summary.json").exists()
+    assert (sweep / "algo=esr,seed=0" / "pretrained.pt").exists()
+
+
+def test_a_missing_sweep_folder_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="No sweep folder at .*hydra.sweep.dir"):
+        archive_finished_runs(tmp_path / "nope", tmp_path / "archive")

@@ -1,0 +1,110 @@
+"""The typed ``algo`` group: every algo config composes onto its method's schema, a misspelt key or a
+wrong type stops the composition naming the key, and every schema field is documented."""
+
+import ast
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from torchrl_esr.envs import get_task_pair
+from torchrl_esr.train import Schedule, schema
+from torchrl_esr.train.run_dir import config_differences
+from torchrl_esr.train.schema import (
+    AWACConfig,
+    CQLConfig,
+    ESRConfig,
+    IQLConfig,
+    Off2OnConfig,
+    PEXConfig,
+    PROTOConfig,
+    RLPDConfig,
+    SACConfig,
+    TD3BCConfig,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG_DIR = REPO / "recipes" / "config"
+ALGO_CONFIGS = sorted(path.stem for path in (CONFIG_DIR / "algo").glob("*.yaml"))
+SCHEMAS = {
+    "sac": SACConfig,
+    "rlpd": RLPDConfig,
+    "iql": IQLConfig,
+    "pex": PEXConfig,
+    "proto": PROTOConfig,
+    "cql": CQLConfig,
+    "calql": CQLConfig,
+    "off2on": Off2OnConfig,
+    "td3bc": TD3BCConfig,
+    "awac": AWACConfig,
+}
+
+
+def composed(*overrides):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="esr_o2o", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("name", ALGO_CONFIGS)
+def test_every_algo_config_composes_onto_its_schema(name):
+    cfg = composed(f"algo={name}")
+    assert OmegaConf.get_type(cfg.algo) is (ESRConfig if name.startswith("esr") else SCHEMAS[name])
+    assert OmegaConf.to_container(cfg.algo, resolve=True, throw_on_missing=True)["name"] == name
+
+
+def test_per_hparams_interpolations_follow_the_env_family():
+    assert composed("algo=iql", "env=antmaze_umaze").algo.expectile == 0.9
+    assert composed("algo=pex", "env=antmaze_umaze").algo.temperature == 10.0
+    assert composed("algo=awac").algo.awac_lambda == 0.3333
+
+
+def test_a_misspelt_key_stops_the_composition(tmp_path):
+    with pytest.raises(ConfigCompositionException, match="algo.expectle"):
+        composed("algo=iql", "algo.expectle=0.8")
+    (tmp_path / "algo").mkdir()
+    (tmp_path / "algo" / "iql_typo.yaml").write_text("defaults:\n  - iql\n  - _self_\nexpectle: 0.8\n")
+    with pytest.raises(ConfigCompositionException, match="Key 'expectle' not in 'IQLConfig'"):
+        composed("algo=iql_typo", f"hydra.searchpath=[file://{tmp_path}]")
+
+
+def test_a_wrong_type_stops_the_composition():
+    with pytest.raises(ConfigCompositionException, match="algo.num_members=abc") as error:
+        composed("algo=esr", "algo.num_members=abc")
+    assert "could not be converted to Integer" in str(error.value.__cause__)
+
+
+def test_a_run_saved_before_the_optional_algo_keys_existed_resumes():
+    config = OmegaConf.to_container(composed("algo=iql"), resolve=True)
+    added = ("agent", "finetune_data", "random_frames")  # null for IQL, absent from configs saved before
+    saved = {**config, "algo": {k: v for k, v in config["algo"].items() if k not in added}}
+    assert config_differences(saved, config) == []
+
+
+@pytest.mark.parametrize("algo, random_frames", [("esr", 100), ("sac", 5000), ("rlpd", 0)])
+def test_an_algorithms_random_frames_win_over_the_finetune_default(algo, random_frames):
+    config = OmegaConf.to_container(composed(f"algo={algo}", "finetune.random_frames=100"), resolve=True)
+    assert Schedule.from_config(config, get_task_pair("reacher")).random_frames == random_frames
+
+
+def _schema_classes() -> list[ast.ClassDef]:
+    tree = ast.parse(Path(schema.__file__).read_text())
+    return [node for node in tree.body if isinstance(node, ast.ClassDef)]
+
+
+def test_every_schema_class_and_field_has_a_docstring_and_no_value():
+    classes = _schema_classes()
+    assert {"AlgoConfig", "ESRConfig", "IQLHparams", "RunConfig"} <= {c.name for c in classes}
+    for cls in classes:
+        assert ast.get_docstring(cls), cls.name
+        body = cls.body
+        for i, node in enumerate(body):
+            if not isinstance(node, ast.AnnAssign):
+                continue
+            field = f"{cls.name}.{node.target.id}"
+            after = body[i + 1] if i + 1 < len(body) else None
+            assert isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant), f"{field} has no docstring"
+            assert isinstance(after.value.value, str) and after.value.value.strip(), field
+            value = ast.unparse(node.value)
+            assert value in ("MISSING", "None") or value.startswith("field(default_factory="), f"{field} = {value}"

@@ -13,7 +13,6 @@ defaults:
 
 seed: 0
 device: cpu
-threads: null          # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 compile: false         # torch.compile the gradient step
 progress: true         # tqdm bars
 run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}   # single runs; grids use the sweep folder

@@ -1,7 +1,7 @@
 # @package _global_
 # Quick demo: minutes on a 2-core CPU. Small networks and budgets; numbers are not the paper's.
 scale_name: demo
-threads: 1               # networks this small gain nothing from more; one thread gives the same numbers on every machine
+threads: 1               # networks this small gain nothing from more threads; one gives the same numbers on every machine
 network:
   num_members: 4       # ensemble size of ensemble methods
   sf_cells: [64, 64]

@@ -4,6 +4,7 @@
 # (paper, App. A), the offline-to-online baselines AWAC, Off2On, PEX and PROTO 500k (paper, App. A),
 # esr_author the authors' released code's 500k with an evaluation every 5k steps.
 scale_name: paper
+threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 network:
   num_members: 10       # ensemble size of ensemble methods
   sf_cells: [256, 256]

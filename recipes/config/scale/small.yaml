@@ -4,6 +4,7 @@
 # budgets this short favour methods that transfer from pre-training; SAC from scratch
 # needs about 15-20k steps to learn a reacher target.
 scale_name: small
+threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 network:
   num_members: 6         # ensemble size of ensemble methods (paper: stable from n >= 6)
   sf_cells: [128, 128]

@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr
+- seed=4
+- experiment=reward_gap

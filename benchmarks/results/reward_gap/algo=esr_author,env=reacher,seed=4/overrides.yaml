@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr_author
+- seed=4
+- experiment=reward_gap

@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr_vanilla
+- seed=0
+- experiment=reward_gap

@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr_vanilla
+- seed=1
+- experiment=reward_gap

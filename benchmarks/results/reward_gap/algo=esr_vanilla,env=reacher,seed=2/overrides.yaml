@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr_vanilla
+- seed=2
+- experiment=reward_gap

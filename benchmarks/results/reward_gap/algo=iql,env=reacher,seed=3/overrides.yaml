@@ -1,0 +1,4 @@
+- env=reacher
+- algo=iql
+- seed=3
+- experiment=reward_gap

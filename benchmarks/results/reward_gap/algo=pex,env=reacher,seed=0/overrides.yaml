@@ -1,0 +1,4 @@
+- env=reacher
+- algo=pex
+- seed=0
+- experiment=reward_gap

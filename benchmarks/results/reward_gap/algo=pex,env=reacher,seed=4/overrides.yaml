@@ -1,0 +1,4 @@
+- env=reacher
+- algo=pex
+- seed=4
+- experiment=reward_gap

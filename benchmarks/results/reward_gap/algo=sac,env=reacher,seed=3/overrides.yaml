@@ -1,0 +1,4 @@
+- env=reacher
+- algo=sac
+- seed=3
+- experiment=reward_gap

@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr
+- seed=0
+- experiment=exploration_screen

@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr_reinit
+- seed=0
+- experiment=exploration_screen

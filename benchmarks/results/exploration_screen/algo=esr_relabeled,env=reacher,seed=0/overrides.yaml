@@ -1,0 +1,4 @@
+- env=reacher
+- algo=esr_relabeled
+- seed=0
+- experiment=exploration_screen

@@ -1,4 +1,4 @@
-# python recipes/esr_o2o.py [env=<pair>] [algo=<method>] [scale=demo|small|paper] [dataset=<source>] [key=value ...]
+# python recipes/esr_o2o.py [env=<pair>] [algo=<method>] [scale=tiny|demo|small|medium|paper] [dataset=<source>] [key=value ...]
 # python recipes/esr_o2o.py -m experiment=<grid> [hydra/launcher=local|slurm]
 # Offline pre-training on M_i's dataset, then online fine-tuning on M_j.
 defaults:

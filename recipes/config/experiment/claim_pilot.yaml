@@ -1,0 +1,19 @@
+# @package _global_
+# Choosing a paper pair for the claim at CPU scale by cost, not by ESR's result: SAC from scratch,
+# one seed, 50k online steps on each candidate's online task (medium scale); the pair where SAC
+# makes the clearest progress is the one to run ESR and the baselines on.
+# Report: python recipes/report.py multirun/claim_pilot
+#   python recipes/esr_o2o.py -m experiment=claim_pilot [hydra/launcher=local|slurm]
+defaults:
+  - override /scale: medium
+
+experiment_name: claim_pilot
+dataset:
+  collect_if_missing: true   # SAC reads M_i's dataset for its observation statistics
+progress: false
+hydra:
+  sweeper:
+    params:
+      env: walker_walk_flip,walker_run_jump,quadruped,jaco_tl_bl
+      algo: sac
+      seed: 0

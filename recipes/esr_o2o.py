@@ -29,6 +29,7 @@ from torchrl_esr.train.builders import (
 )
 from torchrl_esr.train.config import check_budget, check_config
 from torchrl_esr.train.seeding import seed_everything, set_threads
+from torchrl_esr.train.shared_pretraining import SharedPretraining
 from torchrl_esr.train.summary import run_summary
 
 
@@ -67,12 +68,13 @@ def main(cfg: DictConfig) -> None:
         trainer = OfflineToOnline(
             agent, buffers, envs.make_online_env, envs.evaluate_offline, envs.evaluate_online,
             Schedule.from_config(config, pair), run.path, cfg.seed, save_pretrained, load_pretrained,
-            logger=logger, show_progress=cfg.progress,
+            logger=logger, show_progress=cfg.progress, shared=SharedPretraining.for_run(config, run.threads),
+            process_started=started,
         )  # fmt: skip
         progress = trainer.run(resume=run.resuming, pretrained=cfg.pretrained, stop=stop)
 
         # Report: summary.json and the learning curve
-        run.write_summary(run_summary(config, pair, dataset, progress, time.perf_counter() - started))
+        run.write_summary(run_summary(config, pair, dataset, progress))
         title = f"{cfg.algo.name} on {pair.name} (seed {cfg.seed})"
         plot_learning_curve(
             run.log_dir, run.plot_file, title=title, offline_task=f"{pair.offline_task} (M_i)",

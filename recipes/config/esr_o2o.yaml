@@ -19,6 +19,7 @@ run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}   # sing
 resume: null           # false | true | auto (continue a run with the same config, else start one); null = auto in grids, false otherwise
 pretrained: null       # path to a pretrained.pt: skip offline pre-training
 pretrained_normalization: dataset  # dataset: the pre-training must come from this dataset | saved: use its saved statistics
+shared_pretraining: null  # a folder: runs that pre-train alike (they differ only online) share one pre-training there
 experiment_name: adhoc # a grid's folder under multirun/ (each experiment config names its own)
 logger:                # CSV metrics are always written under run_dir/logs
   extra: null          # also log to: tensorboard | wandb (runs are named env-algo-level-seedN)
@@ -38,5 +39,5 @@ hydra:
       override_dirname:
         kv_sep: "="
         item_sep: ","
-        exclude_keys: [resume, progress, threads, experiment, experiment_name, logger.extra, logger.kwargs, dataset.root]
+        exclude_keys: [resume, progress, threads, experiment, experiment_name, logger.extra, logger.kwargs, dataset.root, shared_pretraining]
   output_subdir: null  # the run writes its own config.yaml and overrides.yaml, never over another run's

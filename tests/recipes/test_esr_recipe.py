@@ -113,6 +113,42 @@ def test_pretrained_skips_the_offline_phase(minari_root, tmp_path):
     assert summary["online"]["evals"] == first_summary["online"]["evals"]
 
 
+def _recipe_process(*overrides):
+    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
+    command = [sys.executable, "recipes/esr_o2o.py", *overrides]
+    return subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_a_shared_pretraining_is_made_once_and_fine_tunes_like_a_run_alone(minari_root, tmp_path):
+    shared = tmp_path / "shared"
+    common = [
+        "env=reacher", f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
+    ]  # fmt: skip
+    producer = _recipe_process(*common, "algo=esr", f"run_dir={tmp_path / 'esr'}", f"shared_pretraining={shared}")
+    deadline = time.monotonic() + 120
+    while not list(shared.glob(".*.lock")) and producer.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # until the producer has claimed the share
+    consumer = _recipe_process(
+        *common, "algo=esr_alpha_reset", f"run_dir={tmp_path / 'shared_run'}", f"shared_pretraining={shared}"
+    )
+    for process in (producer, consumer):
+        output = process.communicate(timeout=300)[0]
+        assert process.returncode == 0, output[-4000:]
+    run_recipe(*common, "algo=esr_alpha_reset", f"run_dir={tmp_path / 'alone'}")
+
+    summaries = {
+        name: json.loads((tmp_path / name / "summary.json").read_text()) for name in ("esr", "shared_run", "alone")
+    }
+    assert summaries["shared_run"]["offline"]["pretrained_by"] == str(tmp_path / "esr")
+    assert summaries["esr"]["offline"]["pretrained_by"] is None
+    assert len(list(shared.glob("[!.]*"))) == 1  # one published pre-training
+    # the run that fine-tuned from the shared pre-training ends as it would have alone
+    assert summaries["shared_run"]["offline"]["evals"] == summaries["alone"]["offline"]["evals"]
+    assert summaries["shared_run"]["offline"]["gradient_steps"] == 40
+    assert summaries["shared_run"]["online"]["evals"] == summaries["alone"]["online"]["evals"]
+    assert (tmp_path / "shared_run" / "pretrained.pt").exists()
+
+
 def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
     common = [
         "env=reacher",

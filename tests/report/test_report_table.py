@@ -102,9 +102,11 @@ def _run(algo, env, seed, *, offline, online):
         def __len__(self):
             return 10
 
-    progress = Progress(offline_evals=[[100, offline]] if offline else [], online_evals=[[200, online]])
+    progress = Progress(
+        offline_evals=[[100, offline]] if offline else [], online_evals=[[200, online]], process_seconds=1.0
+    )
     config = {"algo": {"name": algo}, "seed": seed, "finetune": {"data": "auto"}}
-    return run_summary(config, get_task_pair(env), Dataset(dataset_id="d", source="s"), progress, 1.0)
+    return run_summary(config, get_task_pair(env), Dataset(dataset_id="d", source="s"), progress)
 
 
 def test_run_summary_reports_return_next_to_success():

@@ -58,11 +58,12 @@ def summary(algo: str, seed: int, offline: float | None, curve: list[float]) -> 
         online_frames=STEPS[-1],
         offline_seconds=3.0,
         online_seconds=7.0,
+        process_seconds=12.0,
         offline_evals=[] if offline is None else [[20, {"return": offline, "return_std": 0.0}]],
         online_evals=[[step, {"return": value, "return_std": 0.0}] for step, value in zip(STEPS, curve)],
     )
     dataset = FakeDataset(f"esr/reacher-top_left/{LEVEL}-v0", "minari")
-    return run_summary(config(algo, seed), get_task_pair("reacher"), dataset, progress, process_seconds=12.0)
+    return run_summary(config(algo, seed), get_task_pair("reacher"), dataset, progress)
 
 
 def write_job(sweep: Path, algo: str, seed: int, *, result: dict | None = None, lock_pid: int | None = None) -> Path:
@@ -193,3 +194,14 @@ def test_command_line_writes_the_report_into_the_sweep(sweep_dir, capsys):
     data = json.loads((sweep_dir / "report" / "report.json").read_text())
     assert data["unreadable"] == [] and data["counts"]["finished"] == 5
     assert "1 missing" in capsys.readouterr().out
+
+
+def test_a_run_fine_tuned_from_a_shared_pretraining_is_marked_in_the_per_run_table(sweep_dir, tmp_path):
+    job = sweep_dir / "algo=esr,env=reacher,seed=1"
+    result = json.loads((job / "summary.json").read_text())
+    result["offline"]["pretrained_by"] = str(sweep_dir / "algo=esr,env=reacher,seed=0")
+    (job / "summary.json").write_text(json.dumps(result))
+    text, _ = write_sweep_report(scan_sweep(sweep_dir), tmp_path / "out", reps=REPS)
+    rows = [line for line in text.splitlines() if line.startswith("| reacher |") and "| esr |" in line]
+    marked = [line for line in rows if "12 (shared pre-training)" in line]
+    assert len(rows) == 4 and len(marked) == 1 and "| 1 |" in marked[0]

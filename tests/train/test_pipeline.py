@@ -1,5 +1,6 @@
 """The pipeline's cadence with a fake learner: evaluations, checkpoints, pending updates, the switch, stops."""
 
+import time
 from pathlib import Path
 
 import pytest
@@ -90,7 +91,7 @@ def test_finetuning_spreads_pending_updates_and_waits_for_a_full_batch():
     assert progress.phase == "done"
 
 
-def run_pipeline(tmp_path, agent, *, resume=False, pretrained=None, stop=NEVER_STOP, rec=None):
+def run_pipeline(tmp_path, agent, *, resume=False, pretrained=None, stop=NEVER_STOP, rec=None, started=None):
     rec = rec or Recorder()
     schedule = Schedule(
         pretrain_steps=30, pretrain_eval_every=10, pretrain_log_every=10, pretrain_checkpoint_every=10,
@@ -103,7 +104,7 @@ def run_pipeline(tmp_path, agent, *, resume=False, pretrained=None, stop=NEVER_S
         agent, Buffers(offline=type("Offline", (), {"sample": lambda self: None})(), online=online, finetune=online),
         pendulum, rec.evaluate, rec.evaluate, schedule, tmp_path, 0,
         save_pretrained=saved.append, load_pretrained=lambda path: saved.append(("loaded", path)),
-        show_progress=False,
+        show_progress=False, process_started=time.perf_counter() if started is None else started,
     )  # fmt: skip
     return trainer.run(resume=resume, pretrained=pretrained, stop=stop), saved, rec
 
@@ -150,6 +151,16 @@ def test_a_stop_checkpoints_offline_and_the_resumed_run_switches_once(tmp_path):
     assert resumed.updates == 30 - 13 + 2 * EPISODE and resumed.switches == 1
     assert saved == [tmp_path / "pretrained.pt"]
     assert [step for step, _ in progress.offline_evals] == [10, 20, 30]
+
+
+def test_process_time_is_summed_over_resumes(tmp_path):
+    agent = FakeAgent()
+    with pytest.raises(SystemExit):  # a first process that began 100 s ago, stopped offline
+        run_pipeline(tmp_path, agent, stop=StopAt(agent, 13), started=time.perf_counter() - 100.0)
+    first = read_progress(latest_checkpoint(tmp_path))["process_seconds"]
+    assert 100.0 <= first < 110.0
+    progress, _, _ = run_pipeline(tmp_path, FakeAgent(), resume=True, started=time.perf_counter() - 50.0)
+    assert first + 50.0 <= progress.process_seconds < first + 60.0
 
 
 def test_a_stop_online_resumes_from_the_last_segment_and_restores_the_switch(tmp_path):

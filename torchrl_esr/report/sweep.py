@@ -417,6 +417,7 @@ def _row(record: RunRecord) -> dict:
         "offline_seconds": offline.get("seconds"),
         "online_seconds": online.get("seconds"),
         "process_seconds": summary.get("process_seconds"),
+        "pretrained_by": offline.get("pretrained_by"),
     }
 
 
@@ -543,6 +544,8 @@ def _per_run_table(rows: Sequence[dict]) -> str:
         offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
         curve = ", ".join(f"{v:.1f}" for v in r["curve"])
         seconds = "—" if r["process_seconds"] is None else f"{r['process_seconds']:.0f}"
+        if r["pretrained_by"]:
+            seconds += " (shared pre-training)"
         lines.append(
             f"| {r['env']} | {r['level']} | {r['method']} | {r['seed']} | {offline} | {r['online']:.1f} | "
             f"{r['area']:.1f} | {curve} | {seconds} |"
@@ -666,6 +669,9 @@ def write_sweep_report(
             "## Finished runs",
             "",
             _per_run_table(rows),
+            "",
+            "Process seconds: the run's processes, summed over resumes; a run marked (shared pre-training) "
+            "fine-tuned from another run's pre-training (`shared_pretraining`) and counts only its own time.",
             "",
         ]
     else:

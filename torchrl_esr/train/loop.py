@@ -35,6 +35,8 @@ class Progress:
     online_frames: int = 0
     offline_seconds: float = 0.0
     online_seconds: float = 0.0
+    process_seconds: float = 0.0  # the run's processes until this state, summed over resumes
+    pretrained_by: str | None = None  # the run folder whose shared pre-training this run fine-tunes
     offline_evals: list = field(default_factory=list)  # [[step, {metric: value}], ...]
     online_evals: list = field(default_factory=list)  # [[frames, {metric: value}], ...]
 

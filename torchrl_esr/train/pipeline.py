@@ -1,7 +1,8 @@
 """The offline -> online pipeline: pre-train on M_i, switch, fine-tune on M_j.
 
 :class:`OfflineToOnline` owns the order of a run and nothing else: it restores a
-checkpoint or a pre-trained agent, runs :func:`~torchrl_esr.train.loop.pretrain`, makes
+checkpoint, a pre-trained agent or a grid's shared pre-training
+(:mod:`~torchrl_esr.train.shared_pretraining`), runs :func:`~torchrl_esr.train.loop.pretrain`, makes
 the switch (Algorithm 2's start: ``agent.start_finetuning()`` and the fine-tuning RNG
 seed), writes ``pretrained.pt`` and runs :func:`~torchrl_esr.train.loop.finetune`. The
 switch happens in one place, :meth:`OfflineToOnline._enter_online`, whether it is made
@@ -14,8 +15,9 @@ checkpoint holds the agent, its optimisers, the online buffer, the global RNGs a
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from torchrl.envs import EnvBase
@@ -26,6 +28,7 @@ from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
 from torchrl_esr.train.loop import Evaluate, Progress, finetune, pretrain
 from torchrl_esr.train.seeding import seed_everything
+from torchrl_esr.train.shared_pretraining import SharedPretraining
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
 __all__ = ["Buffers", "OfflineToOnline", "Schedule"]
@@ -107,6 +110,11 @@ class OfflineToOnline:
         load_pretrained: ``path -> None``, loads a pre-trained agent instead of pre-training.
         logger: a TorchRL logger (``None``: no logging).
         show_progress: tqdm bars.
+        shared: a pre-training shared with the grid's runs that pre-train alike (``None``: own).
+        process_started: ``time.perf_counter()`` when this process began the run (default: at
+            construction); ``Progress.process_seconds`` adds this process's time since then to the
+            time of the processes before a resume. Work lost after a killed process's last
+            checkpoint is not counted: the total is what the run's results cost.
     """
 
     agent: Agent
@@ -121,6 +129,9 @@ class OfflineToOnline:
     load_pretrained: Callable[[Path], None]
     logger: Logger | None = None
     show_progress: bool = True
+    shared: SharedPretraining | None = None
+    process_started: float = field(default_factory=time.perf_counter)
+    _earlier_seconds: float = field(default=0.0, init=False, repr=False)
 
     @property
     def pretrained_file(self) -> Path:
@@ -133,54 +144,92 @@ class OfflineToOnline:
         ``pretrained``: a ``pretrained.pt`` to fine-tune from instead of pre-training.
         """
         progress = self._restore() if resume else None
-        if progress is None:
+        if progress is not None:
+            self._earlier_seconds = progress.process_seconds
+        elif pretrained:
             progress = Progress()
-            if pretrained:
-                self.load_pretrained(Path(pretrained))
-                self._enter_online(progress, restored=False)
-            elif not self.agent.pretrains:  # e.g. SAC from scratch: online on M_j only
-                self._enter_online(progress, restored=False)
+            self.load_pretrained(Path(pretrained))
+            self._enter_online(progress, restored=False)
+        elif not self.agent.pretrains:  # e.g. SAC from scratch: online on M_j only
+            progress = Progress()
+            self._enter_online(progress, restored=False)
+        elif self.shared is not None:
+            progress = self._shared_start(stop)
+        else:
+            progress = Progress()
 
         if progress.phase == "offline":
-            s = self.schedule
-            pretrain(
-                self.agent,
-                self.buffers.offline.sample,
-                progress,
-                steps=s.pretrain_steps,
-                evaluate=self.evaluate_offline,
-                eval_every=s.pretrain_eval_every,
-                log_every=s.pretrain_log_every,
-                checkpoint=lambda: self._checkpoint(progress),
-                checkpoint_every=s.pretrain_checkpoint_every,
-                logger=self.logger,
-                show_progress=self.show_progress,
-                stop=stop,
-            )
-            self.save_pretrained(self.pretrained_file)
-            self._enter_online(progress, restored=False)
-
+            self._pretrain(progress, stop)
         if progress.phase == "online":
-            s = self.schedule
-            finetune(
-                self.agent,
-                self.make_online_env,
-                self.buffers.finetune,
-                progress,
-                frames=s.finetune_frames,
-                segment_frames=s.segment_frames,
-                frames_per_batch=s.frames_per_batch,
-                utd_ratio=s.utd_ratio,
-                random_frames=s.random_frames,
-                batch_size=s.min_buffer,
-                evaluate=self.evaluate_online,
-                eval_every=s.finetune_eval_every,
-                checkpoint=lambda: self._checkpoint(progress),
-                logger=self.logger,
-                show_progress=self.show_progress,
-                stop=stop,
-            )
+            self._finetune(progress, stop)
+        self._clock(progress)
         return progress
+
+    def _shared_start(self, stop: StopRequest) -> Progress:
+        """A fresh run's start with a shared pre-training: pre-train and publish it (the first
+        run of its key), or wait for the run that does and fine-tune from what it published."""
+        progress = Progress()
+        with self.shared.claimed():
+            published = self.shared.find()
+            if published is None:
+                self._pretrain(progress, stop)  # publishes
+                return progress
+        self.load_pretrained(published.pretrained_file)
+        self.save_pretrained(self.pretrained_file)
+        progress.offline_step = published.offline_step
+        progress.offline_seconds = published.offline_seconds
+        progress.offline_evals = published.offline_evals
+        progress.pretrained_by = published.source
+        self._enter_online(progress, restored=False)
+        return progress
+
+    def _pretrain(self, progress: Progress, stop: StopRequest) -> None:
+        s = self.schedule
+        pretrain(
+            self.agent,
+            self.buffers.offline.sample,
+            progress,
+            steps=s.pretrain_steps,
+            evaluate=self.evaluate_offline,
+            eval_every=s.pretrain_eval_every,
+            log_every=s.pretrain_log_every,
+            checkpoint=lambda: self._checkpoint(progress),
+            checkpoint_every=s.pretrain_checkpoint_every,
+            logger=self.logger,
+            show_progress=self.show_progress,
+            stop=stop,
+        )
+        self.save_pretrained(self.pretrained_file)
+        if self.shared is not None:
+            self.shared.publish(
+                self.pretrained_file,
+                offline_step=progress.offline_step,
+                offline_seconds=progress.offline_seconds,
+                offline_evals=progress.offline_evals,
+                source=self.run_dir,
+            )
+        self._enter_online(progress, restored=False)
+
+    def _finetune(self, progress: Progress, stop: StopRequest) -> None:
+        s = self.schedule
+        finetune(
+            self.agent,
+            self.make_online_env,
+            self.buffers.finetune,
+            progress,
+            frames=s.finetune_frames,
+            segment_frames=s.segment_frames,
+            frames_per_batch=s.frames_per_batch,
+            utd_ratio=s.utd_ratio,
+            random_frames=s.random_frames,
+            batch_size=s.min_buffer,
+            evaluate=self.evaluate_online,
+            eval_every=s.finetune_eval_every,
+            checkpoint=lambda: self._checkpoint(progress),
+            logger=self.logger,
+            show_progress=self.show_progress,
+            stop=stop,
+        )
 
     def _enter_online(self, progress: Progress, *, restored: bool) -> None:
         """The switch: fine-tuning optimisers (psi frozen for ESR); a live switch also reseeds."""
@@ -196,7 +245,11 @@ class OfflineToOnline:
             "buffers": {"online": self.buffers.online},
         }
 
+    def _clock(self, progress: Progress) -> None:
+        progress.process_seconds = self._earlier_seconds + time.perf_counter() - self.process_started
+
     def _checkpoint(self, progress: Progress) -> None:
+        self._clock(progress)
         save_checkpoint(self.run_dir, {**self._resumable(), "progress": progress.as_dict()})
 
     def _restore(self) -> Progress | None:

@@ -170,7 +170,7 @@ def load_pretrained(
             differs (its id, or its statistics) and ``use_saved_normalization`` is false.
     """
     saved = read_pretrained(path)
-    changed = config_differences(saved.identity, identity)
+    changed = config_differences(_named_in(saved.identity, identity), identity)
     if changed:
         raise ConfigError(
             f"{path} was pre-trained with other settings: "
@@ -185,6 +185,15 @@ def load_pretrained(
     for name, module in modules.items():
         module.load_state_dict(saved.modules[name])
     return saved
+
+
+def _named_in(saved: dict, identity: dict) -> dict:
+    """``saved`` restricted to the keys ``identity`` names (a file may record settings that no longer count)."""
+    return {
+        k: _named_in(v, identity[k]) if isinstance(v, dict) and isinstance(identity[k], dict) else v
+        for k, v in saved.items()
+        if k in identity
+    }
 
 
 def _check_dataset(

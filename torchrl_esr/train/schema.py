@@ -402,6 +402,9 @@ class RunConfig:
     """a ``pretrained.pt`` to fine-tune from instead of pre-training"""
     pretrained_normalization: str = MISSING
     """``dataset``: the pre-training must come from this dataset; ``saved``: use its saved statistics"""
+    shared_pretraining: str | None = None
+    """a folder where runs that pre-train alike (differing only from the switch on) share one
+    pre-training (:mod:`torchrl_esr.train.shared_pretraining`); ``null``: each run pre-trains"""
     experiment_name: str = MISSING
     """a grid's folder under ``multirun/``"""
 

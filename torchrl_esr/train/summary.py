@@ -23,9 +23,7 @@ def _final(evals: list) -> tuple[dict | None, float | None, float | None]:
     return metrics, metrics["return"], metrics.get("success")
 
 
-def run_summary(
-    config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress, process_seconds: float
-) -> dict:
+def run_summary(config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress) -> dict:
     """Everything a results table needs from one run (scores are evaluation means)."""
     offline_final, offline_return, offline_success = _final(progress.offline_evals)
     online_final, online_return, online_success = _final(progress.online_evals)
@@ -45,6 +43,7 @@ def run_summary(
             "evals": progress.offline_evals,
             "seconds": progress.offline_seconds,
             "steps_per_second": _rate(progress.offline_step, progress.offline_seconds),
+            "pretrained_by": progress.pretrained_by,  # a shared pre-training's run folder (None: this run's)
         },
         "online": {
             "task": pair.online_task,
@@ -56,5 +55,5 @@ def run_summary(
             "seconds": progress.online_seconds,
             "frames_per_second": _rate(progress.online_frames, progress.online_seconds),
         },
-        "process_seconds": process_seconds,
+        "process_seconds": progress.process_seconds,  # summed over resumes
     }

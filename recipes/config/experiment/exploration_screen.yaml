@@ -7,6 +7,7 @@ defaults:
   - override /scale: small
 
 experiment_name: exploration_screen
+shared_pretraining: ${hydra:sweep.dir}/.pretrained  # the six settings of a (pair, seed) pre-train alike: once
 dataset:
   collect_if_missing: true
 progress: false
@@ -16,7 +17,7 @@ eval:
   episodes: 5
 hydra:
   sweeper:
-    params:
-      env: reacher,reacher_tl_tr,reacher_bl_br,reacher_tr_tl,reacher_br_tr
+    params:  # the first key is the outer loop: the esr runs (which pre-train for the others) come first
       algo: esr,esr_alpha_reset,esr_optimistic,esr_reinit,esr_relabeled,esr_relabeled_explore
+      env: reacher,reacher_tl_tr,reacher_bl_br,reacher_tr_tl,reacher_br_tr
       seed: range(3)

@@ -1,0 +1,100 @@
+"""Shared pre-training: which runs share one, the wait for the producer, the published folder."""
+
+import json
+import multiprocessing
+import threading
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from torchrl_esr.train.shared_pretraining import SharedPretraining, pretraining_key
+
+CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "recipes" / "config")
+
+
+def composed(*overrides: str) -> dict:
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("esr_o2o", overrides=["scale=small", *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def test_runs_that_differ_only_online_share_a_key_and_others_do_not():
+    base = pretraining_key(composed("algo=esr"), threads=1)
+    for online_only in (
+        "algo=esr_alpha_reset", "algo=esr_optimistic", "algo=esr_reinit", "algo=esr_relabeled",
+        "algo=esr_relabeled_explore", "finetune.frames=999", "finetune.eval_every=500", "resume=true",
+        "run_dir=elsewhere", "shared_pretraining=somewhere", "logger.extra=tensorboard",
+    ):  # fmt: skip
+        assert pretraining_key(composed(online_only), threads=1) == base, online_only
+    for offline in (
+        "seed=1", "algo.lr=1e-3", "network.num_members=4", "pretrain.steps=10", "pretrain.batch_size=64",
+        "env=reacher_tl_tr", "algo=esr_vanilla", "algo=esr_author", "dataset.level=replay", "eval.episodes=7",
+    ):  # fmt: skip
+        assert pretraining_key(composed(offline), threads=1) != base, offline
+    assert pretraining_key(composed("algo=esr"), threads=2) != base
+
+
+def test_a_share_is_folder_and_key_and_only_where_asked():
+    config = composed("shared_pretraining=/tmp/shared")
+    share = SharedPretraining.for_run(config, threads=1)
+    assert share.folder.parent.as_posix() == "/tmp/shared" and share.folder.name == pretraining_key(config, 1)
+    assert SharedPretraining.for_run(composed(), threads=1) is None
+    assert SharedPretraining.for_run(composed("shared_pretraining=/tmp/s", "pretrained=p.pt"), threads=1) is None
+
+
+def test_publish_is_complete_once_and_find_reads_it_back(tmp_path):
+    share = SharedPretraining(tmp_path / "shared" / "key")
+    assert share.find() is None
+    weights = tmp_path / "pretrained.pt"
+    weights.write_bytes(b"first")
+    evals = [[10, {"return": 1.5}]]
+    share.publish(weights, offline_step=10, offline_seconds=2.0, offline_evals=evals, source=tmp_path / "a")
+    weights.write_bytes(b"second")  # a later publisher (a resumed producer) changes nothing
+    share.publish(weights, offline_step=99, offline_seconds=9.0, offline_evals=[], source=tmp_path / "b")
+    found = share.find()
+    assert found.pretrained_file.read_bytes() == b"first" and found.offline_step == 10
+    assert found.offline_evals == evals and found.source == str(tmp_path / "a")
+    assert sorted(p.name for p in (tmp_path / "shared").iterdir()) == ["key"]  # no staging folder left
+    assert json.loads((share.folder / "offline.json").read_text())["offline_seconds"] == 2.0
+
+
+def _claim_and_hold(folder, ready, release):
+    with SharedPretraining(folder).claimed():
+        ready.set()
+        release.wait(30)
+
+
+def test_a_claim_waits_while_another_process_holds_it(tmp_path):
+    context = multiprocessing.get_context("spawn")
+    ready, release = context.Event(), context.Event()
+    holder = context.Process(target=_claim_and_hold, args=(tmp_path / "key", ready, release))
+    holder.start()
+    claimed = threading.Event()
+
+    def claim():
+        with SharedPretraining(tmp_path / "key").claimed():
+            claimed.set()
+
+    waiter = threading.Thread(target=claim)
+    try:
+        assert ready.wait(60)
+        waiter.start()
+        assert not claimed.wait(1.0)  # still held by the other process
+    finally:
+        release.set()
+        holder.join(30)
+    waiter.join(30)
+    assert claimed.is_set()
+
+
+def test_a_dead_holder_releases_the_claim(tmp_path):
+    context = multiprocessing.get_context("spawn")
+    ready, release = context.Event(), context.Event()
+    holder = context.Process(target=_claim_and_hold, args=(tmp_path / "key", ready, release))
+    holder.start()
+    assert ready.wait(60)
+    holder.kill()
+    holder.join(30)
+    with SharedPretraining(tmp_path / "key").claimed():  # the OS released the dead holder's lock
+        pass

@@ -68,6 +68,7 @@ def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_p
     assert [step for step, _ in summary["offline"]["evals"]] == [20, 40]
     assert [frames for frames, _ in summary["online"]["evals"]] == [1000, 2000]
     assert 0 <= summary["online"]["score"]["return"] <= 1000  # reacher rewards are in [0, 1] per step
+    assert summary["machine"]["threads"] == 1 and summary["machine"]["cpu_capability"] in {"DEFAULT", "AVX2", "AVX512"}
     assert summary["offline"]["steps_per_second"] > 0 and summary["online"]["frames_per_second"] > 0
     assert summary["dataset"]["transitions"] == 2000
 

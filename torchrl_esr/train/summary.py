@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import platform
+
+import torch
+
 from torchrl_esr.data import OfflineDataset
 from torchrl_esr.envs import TaskPair
 from torchrl_esr.train.loop import Progress
@@ -56,4 +60,10 @@ def run_summary(config: dict, pair: TaskPair, dataset: OfflineDataset, progress:
             "frames_per_second": _rate(progress.online_frames, progress.online_seconds),
         },
         "process_seconds": progress.process_seconds,  # summed over resumes
+        # float results depend on these: the same run on a CPU with other vector instructions differs
+        "machine": {
+            "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "processor": platform.processor() or platform.machine(),
+            "threads": torch.get_num_threads(),
+        },
     }

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr_optimistic
-- seed=0
-- experiment=exploration_screen

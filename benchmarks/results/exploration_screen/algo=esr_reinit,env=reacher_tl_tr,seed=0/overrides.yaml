@@ -1,4 +1,0 @@
-- env=reacher_tl_tr
-- algo=esr_reinit
-- seed=0
-- experiment=exploration_screen

@@ -17,7 +17,7 @@ eval:
   episodes: 5
 hydra:
   sweeper:
-    params:  # the first key is the outer loop: the esr runs (which pre-train for the others) come first
+    params:  # the first key is the outer loop: seed by seed, and in each the esr runs (which pre-train for the others) first
+      seed: range(3)
       algo: esr,esr_alpha_reset,esr_optimistic,esr_reinit,esr_relabeled,esr_relabeled_explore
       env: reacher,reacher_tl_tr,reacher_bl_br,reacher_tr_tl,reacher_br_tr
-      seed: range(3)

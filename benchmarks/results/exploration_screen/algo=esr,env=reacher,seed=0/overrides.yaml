@@ -1,0 +1,4 @@
+- algo=esr
+- env=reacher
+- seed=0
+- experiment=exploration_screen

@@ -1,0 +1,4 @@
+- algo=esr
+- env=reacher_bl_br
+- seed=0
+- experiment=exploration_screen

@@ -1,0 +1,4 @@
+- algo=esr
+- env=reacher_br_tr
+- seed=0
+- experiment=exploration_screen

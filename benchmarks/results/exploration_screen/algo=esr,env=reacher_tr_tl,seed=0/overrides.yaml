@@ -1,0 +1,4 @@
+- algo=esr
+- env=reacher_tr_tl
+- seed=0
+- experiment=exploration_screen

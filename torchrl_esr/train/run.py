@@ -21,12 +21,11 @@ from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.pretrained import load_pretrained, read_pretrained, save_pretrained
 from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.seeding import job_threads
-from torchrl_esr.train.shared_pretraining import FINETUNING_ONLY_ALGO_SETTINGS
+from torchrl_esr.train.shared_pretraining import pretraining_algo_settings
 
 __all__ = ["open_run", "pretrained_io", "run_dataset"]
 
-# algo settings a fine-tuning may change without pre-training again
-IDENTITY_IGNORES = frozenset({"lr"}) | FINETUNING_ONLY_ALGO_SETTINGS
+IDENTITY_IGNORES = ("lr",)  # beyond the online-only settings, what a fine-tuning may change without pre-training again
 
 
 def open_run(config: dict) -> RunDirectory:
@@ -63,8 +62,7 @@ def pretrained_io(
     agent: Agent, dataset: OfflineDataset, config: Mapping
 ) -> tuple[Callable[[Path], None], Callable[[Path], None]]:
     """``(save, load)`` of ``agent``'s pre-trained modules, tagged with what they were trained on."""
-    algo = {k: v for k, v in config["algo"].items() if k not in IDENTITY_IGNORES}
-    algo["agent"] = config["algo"]["agent"] or config["algo"]["name"]  # the learner, whatever the label
+    algo = {k: v for k, v in pretraining_algo_settings(config["algo"]).items() if k not in IDENTITY_IGNORES}
     identity = {"env": config["env"]["name"], "algo": algo, "network": config["network"]}
 
     statistics = {"dataset_id": dataset.dataset_id, "obs_mean": dataset.obs_mean, "obs_std": dataset.obs_std}

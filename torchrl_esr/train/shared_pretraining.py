@@ -28,7 +28,13 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
-__all__ = ["FINETUNING_ONLY_ALGO_SETTINGS", "PublishedPretraining", "SharedPretraining", "pretraining_key"]
+__all__ = [
+    "FINETUNING_ONLY_ALGO_SETTINGS",
+    "PublishedPretraining",
+    "SharedPretraining",
+    "pretraining_algo_settings",
+    "pretraining_key",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -54,12 +60,17 @@ _PUBLISHED = "offline.json"
 _PRETRAINED = "pretrained.pt"
 
 
+def pretraining_algo_settings(algo: Mapping) -> dict:
+    """``algo`` without its online-only settings, with the learner named (``agent``, else ``name``)."""
+    kept = {k: v for k, v in algo.items() if k not in FINETUNING_ONLY_ALGO_SETTINGS}
+    kept["agent"] = algo.get("agent") or algo["name"]
+    return kept
+
+
 def pretraining_key(config: Mapping, threads: int | None) -> str:
     """A hash of every setting that shapes pre-training (``threads``: the run's intra-op threads)."""
-    algo = dict(config["algo"])
-    algo["agent"] = algo.get("agent") or algo["name"]
     kept = {k: v for k, v in config.items() if k not in _NOT_PRETRAINING}
-    kept["algo"] = {k: v for k, v in algo.items() if k not in FINETUNING_ONLY_ALGO_SETTINGS}
+    kept["algo"] = pretraining_algo_settings(config["algo"])
     kept["threads"] = threads
     text = json.dumps(kept, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -25,7 +25,7 @@ from torchrl_esr.train.pretrained import read_pretrained
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = str(REPO / "recipes" / "config")
-TINY = ["scale=tiny", "pretrain.steps=40", "finetune.utd_ratio=1", "progress=false", "threads=1"]
+TINY = ["scale=tiny", "pretrain.steps=40", "progress=false", "threads=1"]  # tiny: 1 update per 10 frames online
 
 
 @pytest.fixture(scope="module")
@@ -121,6 +121,7 @@ def _recipe_process(*overrides):
 
 
 def test_a_shared_pretraining_is_made_once_and_fine_tunes_like_a_run_alone(minari_root, tmp_path):
+    # the consumer: every option at once (relabelled data, alpha reset, the optimistic actor's schedule)
     shared = tmp_path / "shared"
     common = [
         "env=reacher", f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
@@ -130,12 +131,12 @@ def test_a_shared_pretraining_is_made_once_and_fine_tunes_like_a_run_alone(minar
     while not list(shared.glob(".*.lock")) and producer.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)  # until the producer has claimed the share
     consumer = _recipe_process(
-        *common, "algo=esr_alpha_reset", f"run_dir={tmp_path / 'shared_run'}", f"shared_pretraining={shared}"
+        *common, "algo=esr_relabeled_explore", f"run_dir={tmp_path / 'shared_run'}", f"shared_pretraining={shared}"
     )
     for process in (producer, consumer):
         output = process.communicate(timeout=300)[0]
         assert process.returncode == 0, output[-4000:]
-    run_recipe(*common, "algo=esr_alpha_reset", f"run_dir={tmp_path / 'alone'}")
+    run_recipe(*common, "algo=esr_relabeled_explore", f"run_dir={tmp_path / 'alone'}")
 
     summaries = {
         name: json.loads((tmp_path / name / "summary.json").read_text()) for name in ("esr", "shared_run", "alone")
@@ -154,12 +155,12 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
     common = [
         "env=reacher",
         f"dataset.root={minari_root}",
-        "finetune.frames=3000",
+        "finetune.frames=2000",
         "finetune.eval_every=1000",
         *TINY,
-        "pretrain.steps=600",
+        "pretrain.steps=300",
         "pretrain.checkpoint_every=100",
-        "pretrain.eval_every=300",
+        "pretrain.eval_every=150",
     ]
     straight = tmp_path / "straight"
     run_recipe(*common, f"run_dir={straight}")

@@ -137,6 +137,23 @@ def test_only_online_updates_advance_the_optimism_schedule():
     torch.testing.assert_close(agent.loss.optimism_coef, torch.tensor(0.6))
 
 
+def test_an_optimistic_fine_tuning_loads_a_pre_training_without_optimism_and_back():
+    # the exploration screen's options fine-tune the pre-training of the paper's method (shared_pretraining)
+    nets = networks()
+    plain = ESRLoss(nets.actor, nets.successor_features, nets.qvalue)
+    optimistic = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.5, optimism_updates=4)
+    optimistic.optimism_step.fill_(3)
+    optimistic.load_state_dict(plain.state_dict())
+    assert optimistic.optimism_step.item() == 0  # the schedule starts at the switch
+    torch.testing.assert_close(optimistic.optimism_coef, torch.tensor(0.5))
+
+    plain.load_state_dict(optimistic.state_dict())  # saved at the switch (step 0): loads
+    assert "optimism_step" not in plain.state_dict()
+    optimistic.optimism_step.fill_(2)
+    with pytest.raises(RuntimeError, match='Unexpected key.*"optimism_step"'):
+        plain.load_state_dict(optimistic.state_dict())  # mid-schedule: not a pre-training
+
+
 def test_optimism_needs_two_heads_and_a_valid_schedule():
     nets = networks(ensemble="vanilla")
     with pytest.raises(ValueError, match="optimism_beta must be >= 0"):

@@ -396,6 +396,17 @@ class ESRLoss(LossModule):
             return torch.full((), float(self.optimism_beta))
         return self.optimism_beta * (1 - self.optimism_step / self.optimism_updates).clamp(min=0)
 
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs) -> None:
+        # optimism_step is fine-tuning's own state: a pre-training saved by a loss without optimism (the
+        # paper's method) starts the schedule at 0, and one saved at step 0 by an optimistic loss loads into
+        # a loss without optimism; a later step is left in place, for load_state_dict to refuse.
+        key = f"{prefix}optimism_step"
+        if self.optimism_beta and key not in state_dict:
+            state_dict[key] = torch.zeros((), dtype=torch.long)
+        elif not self.optimism_beta and key in state_dict and not state_dict[key].any():
+            del state_dict[key]
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
     def reset_temperature(self) -> None:
         """alpha back to ``alpha_init`` (``docs/method.md`` section 2.9)."""
         self.log_alpha.data.fill_(math.log(self.alpha_init))

@@ -17,10 +17,10 @@ demo: $(VENV)/.installed  ## the main job on its built-in default
 	$(PY) recipes/esr_o2o.py
 
 test: $(VENV)/.installed  ## the default test suite
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m "not slow" -n auto  # pytest-xdist: one worker per core
 
 test-slow: $(VENV)/.installed
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m slow -n auto
 
 lint: $(VENV)/.installed  ## formatter and linter, as CI runs them
 	$(VENV)/bin/ruff format --check .

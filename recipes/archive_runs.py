@@ -2,10 +2,14 @@
 
     python recipes/archive_runs.py multirun/reward_gap benchmarks/results/reward_gap            # after runs finish
     python recipes/archive_runs.py --restore benchmarks/results/reward_gap multirun/reward_gap  # on a new machine
+    python recipes/archive_runs.py --restore benchmarks/results/exploration_screen multirun/exploration_compare \
+        --only algo=esr                                # another grid's points that this one already ran
 
 The first copies each finished run's summary, configs, CSV metrics and plot (no checkpoints)
 to the archive, to be committed; the second puts them back, so the same grid command trains
-only the points that have not finished.
+only the points that have not finished. ``--only`` restores the runs whose overrides hold all
+of the given ones (and not the archive's multirun.yaml): the target grid skips them when their
+settings equal its own, and refuses them, naming the differences, otherwise.
 """
 
 import argparse
@@ -19,9 +23,15 @@ def main(argv=None) -> None:
     parser.add_argument("source", help="the sweep folder (or, with --restore, the archive)")
     parser.add_argument("destination", help="the archive (or, with --restore, the sweep folder)")
     parser.add_argument("--restore", action="store_true", help="copy an archive back into a sweep folder")
+    parser.add_argument("--only", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="with --restore: only the runs whose overrides hold all of these")  # fmt: skip
     args = parser.parse_args(argv)
-    copy = restore_finished_runs if args.restore else archive_finished_runs
-    copied = copy(args.source, args.destination)
+    if args.only and not args.restore:
+        parser.error("--only selects runs to restore; give it with --restore")
+    if args.restore:
+        copied = restore_finished_runs(args.source, args.destination, only=args.only)
+    else:
+        copied = archive_finished_runs(args.source, args.destination)
     print(f"{len(copied)} finished run(s) copied to {args.destination}" + "".join(f"\n  {p}" for p in copied))
 
 

@@ -13,14 +13,16 @@ from pathlib import Path
 import pytest
 import yaml
 from hydra import compose, initialize_config_dir
+from hydra._internal.config_loader_impl import get_overrides_dirname  # how Hydra names a job's folder
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override
 from omegaconf import OmegaConf
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
-from torchrl_esr.train.run_dir import RunDirectory
+from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"
@@ -29,15 +31,22 @@ TINY = ["scale=tiny", *TINY_SETTINGS]
 EXPERIMENTS = sorted(path.stem for path in (CONFIG_DIR / "experiment").glob("*.yaml"))
 
 
-def grid_points(experiment: str) -> list[list[str]]:
-    """The job overrides Hydra's basic sweeper makes of an experiment's ``hydra.sweeper.params``."""
+def grid_axes(experiment: str) -> list[list[Override]]:
+    """The axes of an experiment's ``hydra.sweeper.params``: each key's overrides, one per value."""
     params = yaml.safe_load((CONFIG_DIR / "experiment" / f"{experiment}.yaml").read_text())["hydra"]["sweeper"]
-    parsed = OverridesParser.create().parse_overrides([f"{key}={value}" for key, value in params["params"].items()])
-    axes = [
-        [f"{o.key_or_group}={value}" for value in (o.sweep_string_iterator() if o.is_sweep_override() else [o.value()])]
-        for o in parsed
-    ]
-    return [[f"experiment={experiment}", *point] for point in itertools.product(*axes)]
+    parser = OverridesParser.create()
+    parsed = parser.parse_overrides([f"{key}={value}" for key, value in params["params"].items()])
+    values = [o.sweep_string_iterator() if o.is_sweep_override() else [o.value()] for o in parsed]
+    return [parser.parse_overrides([f"{o.key_or_group}={v}" for v in vs]) for o, vs in zip(parsed, values)]
+
+
+def grid_points(experiment: str) -> list[list[Override]]:
+    """The job overrides Hydra's basic sweeper makes of an experiment's sweep: the product of its axes."""
+    return [list(point) for point in itertools.product(*grid_axes(experiment))]
+
+
+def as_strings(experiment: str, point: list[Override]) -> list[str]:
+    return [f"experiment={experiment}", *(o.input_line for o in point)]
 
 
 def sweep_folder(overrides: list[str]) -> Path:
@@ -55,12 +64,45 @@ def test_the_paper_grids_are_declared():
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_grid_point_gets_its_own_folder(experiment):
+    # Hydra names a job's folder from its overrides alone (get_overrides_dirname, with the job config's
+    # exclude_keys): checked against full composes on points that between them take every value of
+    # every axis, then applied to the whole product, which composing point by point would take minutes.
+    axes = grid_axes(experiment)
+    covering = [[axis[i % len(axis)] for axis in axes] for i in range(max(map(len, axes)))]
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        naming = compose(config_name="esr_o2o", overrides=[f"experiment={experiment}"], return_hydra_config=True).hydra
+    settings = naming.job.config.override_dirname
+
+    def folder(point: list[Override]) -> Path:
+        return Path(naming.sweep.dir) / get_overrides_dirname(
+            point, exclude_keys=list(settings.exclude_keys), item_sep=settings.item_sep, kv_sep=settings.kv_sep
+        )
+
+    assert [sweep_folder(as_strings(experiment, point)) for point in covering] == [folder(p) for p in covering]
     points = grid_points(experiment)
-    folders = [sweep_folder(point) for point in points]
-    assert len(set(folders)) == len(points)
-    assert all(folder.parent == Path("multirun") / experiment for folder in folders)
+    assert len({folder(point) for point in points}) == len(points)
+    assert Path(naming.sweep.dir) == Path("multirun") / experiment
     # settings that do not change the experiment do not change the folder
-    assert sweep_folder([*points[0], "resume=auto", "progress=false", "threads=2"]) == folders[0]
+    first = as_strings(experiment, points[0])
+    assert sweep_folder([*first, "resume=auto", "progress=false", "threads=2"]) == folder(points[0])
+
+
+def resolved(experiment: str, *overrides: str) -> dict:
+    """A grid point's config as its run saves it (the share's folder, a Hydra path, set by hand)."""
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="esr_o2o", overrides=[f"experiment={experiment}", "shared_pretraining=x", *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+@pytest.mark.parametrize("env", ["reacher", "reacher_br_tr"])
+def test_the_comparison_counts_the_screens_esr_runs_and_nothing_else(env):
+    # a screen run restored into the comparison's folder is "already finished" there: same settings
+    point = [f"env={env}", "algo=esr", "seed=2"]
+    screen, comparison = resolved("exploration_screen", *point), resolved("exploration_compare", *point)
+    assert config_differences(screen, comparison, ignore=RESUMABLE_CHANGES) == []
+    assert screen["experiment_name"] != comparison["experiment_name"]
+    other_seed = resolved("exploration_compare", f"env={env}", "algo=esr", "seed=3")
+    assert config_differences(screen, other_seed, ignore=RESUMABLE_CHANGES) == ["seed: 2 -> 3"]
 
 
 def test_slurm_launcher_composes_with_overridable_resources():

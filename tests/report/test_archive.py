@@ -5,6 +5,7 @@ import json
 import pytest
 import yaml
 
+from torchrl_esr.errors import ConfigError
 from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
 from torchrl_esr.train.run_dir import RunDirectory
 
@@ -59,3 +60,19 @@ def test_restore_keeps_a_run_the_sweep_already_holds(tmp_path):
 def test_a_missing_sweep_folder_is_named(tmp_path):
     with pytest.raises(FileNotFoundError, match="No sweep folder at .*hydra.sweep.dir"):
         archive_finished_runs(tmp_path / "nope", tmp_path / "archive")
+
+
+def test_a_filtered_restore_seeds_another_grid_with_the_points_it_shares(tmp_path):
+    archive, other_grid = tmp_path / "results" / "screen", tmp_path / "multirun" / "compare"
+    for algo in ("esr", "esr_alpha_reset"):
+        _run(archive / f"algo={algo},seed=0", finished=True)
+        (archive / f"algo={algo},seed=0" / "overrides.yaml").write_text(yaml.safe_dump([f"algo={algo}", "seed=0"]))
+    (archive / "multirun.yaml").write_text("hydra: {}\n")
+
+    assert restore_finished_runs(archive, other_grid, only=["algo=esr"]) == [other_grid / "algo=esr,seed=0"]
+    assert sorted(p.name for p in other_grid.iterdir()) == ["algo=esr,seed=0"]  # no multirun.yaml of another grid
+    renamed = {**CONFIG, "experiment_name": "compare"}  # the same point under the other grid's name
+    with RunDirectory.open(other_grid / "algo=esr,seed=0", renamed, resume=None, in_grid=True) as run:
+        assert run.finished
+    with pytest.raises(ConfigError, match="seed: 0 -> 1"):
+        RunDirectory.open(other_grid / "algo=esr,seed=0", {**renamed, "seed": 1}, resume=None, in_grid=True)

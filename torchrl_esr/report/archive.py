@@ -11,13 +11,22 @@ into an archive folder, e.g. under ``benchmarks/results/`` to be committed; the 
 
 A run is finished when its ``summary.json`` exists (the recipe writes it last). Nothing is
 overwritten: a run already in the destination is left as it is.
+
+``only`` (overrides such as ``["algo=esr"]``) restores the runs whose ``overrides.yaml`` holds
+all of them, e.g. to seed another grid with the points it shares with this one: the grid then
+skips those runs when their settings equal its own (the grid's name may differ), and refuses
+them with the differences named otherwise. A filtered restore leaves ``multirun.yaml`` out, as
+the archive's grid is not the destination's.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
+
+import yaml
 
 __all__ = ["KEPT_FILES", "archive_finished_runs", "restore_finished_runs"]
 
@@ -55,13 +64,19 @@ def _copy_run(run: Path, destination: Path) -> bool:
     return True
 
 
-def _copy_tree(source: Path, destination: Path) -> list[Path]:
+def _holds(run: Path, only: Sequence[str]) -> bool:
+    """Whether ``run``'s ``overrides.yaml`` holds every override of ``only``."""
+    path = run / "overrides.yaml"
+    return not only or (path.is_file() and set(only) <= set(yaml.safe_load(path.read_text()) or ()))
+
+
+def _copy_tree(source: Path, destination: Path, only: Sequence[str] = ()) -> list[Path]:
     copied = [
         destination / run.relative_to(source)
         for run in _finished_runs(source)
-        if _copy_run(run, destination / run.relative_to(source))
+        if _holds(run, only) and _copy_run(run, destination / run.relative_to(source))
     ]
-    if (source / _SWEEP_FILE).is_file() and not (destination / _SWEEP_FILE).exists():
+    if not only and (source / _SWEEP_FILE).is_file() and not (destination / _SWEEP_FILE).exists():
         shutil.copy2(source / _SWEEP_FILE, destination / _SWEEP_FILE)
     return copied
 
@@ -75,10 +90,15 @@ def archive_finished_runs(sweep_dir: str | os.PathLike, archive: str | os.PathLi
     return _copy_tree(sweep_dir, archive)
 
 
-def restore_finished_runs(archive: str | os.PathLike, sweep_dir: str | os.PathLike) -> list[Path]:
-    """Copy an archive's runs back into ``sweep_dir`` (runs already there are kept); returns the new folders."""
+def restore_finished_runs(
+    archive: str | os.PathLike, sweep_dir: str | os.PathLike, only: Sequence[str] = ()
+) -> list[Path]:
+    """Copy an archive's runs (those holding the overrides ``only``) into ``sweep_dir``; returns the new folders.
+
+    Runs already in ``sweep_dir`` are kept as they are.
+    """
     archive, sweep_dir = Path(archive), Path(sweep_dir)
     if not archive.is_dir():
         raise FileNotFoundError(f"No archive at {archive}: pass the folder archive_finished_runs wrote.")
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    return _copy_tree(archive, sweep_dir)
+    return _copy_tree(archive, sweep_dir, only)

@@ -26,8 +26,11 @@ import yaml
 
 from torchrl_esr.errors import ConfigError
 
-# Settings that may differ between a run and its resumption (a moved folder resumes).
-RESUMABLE_CHANGES = frozenset({"resume", "progress", "threads", "logger", "run_dir", "shared_pretraining"})
+# Settings that may differ between a run and its resumption: a moved folder resumes, and a finished
+# run copied into another grid's folder counts there when only the grid's name differs.
+RESUMABLE_CHANGES = frozenset(
+    {"resume", "progress", "threads", "logger", "run_dir", "shared_pretraining", "experiment_name"}
+)
 LOCK_FILE = ".lock"
 # Settings added to the configs after runs were started, each with the value that behaves as
 # its absence did: a run whose saved config lacks one resumes when the new config holds that value.

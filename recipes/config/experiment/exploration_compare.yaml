@@ -1,0 +1,27 @@
+# @package _global_
+# The exploration comparison (docs/method.md section 2.9) on the five reacher corner pairs, small scale,
+# with the screen's settings: ESR-O2O (the paper's method) against the authors' variant, RLPD and SAC
+# from scratch x 5 seeds; the option the screen chooses joins the algo axis as algo=esr_plus.
+# Its esr points equal the screen's (tests/recipes/test_grids.py), so their finished runs count here:
+#   python recipes/archive_runs.py --restore benchmarks/results/exploration_screen \
+#       multirun/exploration_compare --only algo=esr
+#   python recipes/esr_o2o.py -m experiment=exploration_compare [hydra/launcher=local|slurm]
+# Report: python recipes/report.py multirun/exploration_compare
+defaults:
+  - override /scale: small
+
+experiment_name: exploration_compare
+shared_pretraining: ${hydra:sweep.dir}/.pretrained  # esr pre-trains once for the options that fine-tune it
+dataset:
+  collect_if_missing: true
+progress: false
+finetune:
+  eval_every: 1000       # a multiple of finetune.frames_per_batch (500 at small scale)
+eval:
+  episodes: 5
+hydra:
+  sweeper:
+    params:  # seed by seed, and in each the esr runs (which pre-train for the others) first
+      seed: range(5)
+      algo: esr,esr_author,rlpd,sac
+      env: reacher,reacher_tl_tr,reacher_bl_br,reacher_tr_tl,reacher_br_tr

@@ -199,6 +199,36 @@ def test_a_start_that_never_began_leaves_no_folder_and_a_refused_one_changes_not
     assert {path.name: path.read_bytes() for path in (tmp_path / "old").iterdir()} == before
 
 
+def test_a_failed_run_keeps_its_traceback_and_says_so_at_once(tmp_path, caplog):
+    with pytest.raises(ValueError), RunDirectory.open(tmp_path / "run", CONFIG, resume=None, in_grid=True) as run:
+        run.begin()
+        raise ValueError("obs has 7 dims, the env 6")
+    assert "failed: ValueError: obs has 7 dims, the env 6" in caplog.text  # logged when it happens
+    first = (tmp_path / "run" / "error.txt").read_text()
+    assert "Traceback" in first and first.rstrip().endswith("ValueError: obs has 7 dims, the env 6")
+
+    with pytest.raises(KeyError), RunDirectory.open(tmp_path / "run", CONFIG, resume="auto"):
+        raise KeyError("second attempt")  # a single run (not a grid): recorded, and Hydra prints it
+    again = (tmp_path / "run" / "error.txt").read_text()
+    assert again.startswith(first) and again.rstrip().endswith("KeyError: 'second attempt'")  # appended
+
+    with pytest.raises(SystemExit), RunDirectory.open(tmp_path / "run", CONFIG, resume="auto"):
+        raise SystemExit(143)  # a graceful stop is not a failure
+    assert (tmp_path / "run" / "error.txt").read_text() == again
+
+
+def test_in_a_grid_a_start_that_fails_or_is_refused_says_so_and_leaves_nothing_new(tmp_path, caplog):
+    with pytest.raises(FileNotFoundError), RunDirectory.open(tmp_path / "run", CONFIG, resume=None, in_grid=True):
+        raise FileNotFoundError("no dataset")
+    assert "could not start: FileNotFoundError: no dataset" in caplog.text
+    assert not (tmp_path / "run").exists()
+    with RunDirectory.open(tmp_path / "run", CONFIG, resume=None, in_grid=True) as run:
+        run.begin()
+    with pytest.raises(ConfigError):
+        RunDirectory.open(tmp_path / "run", {**CONFIG, "seed": 1}, resume=None, in_grid=True)
+    assert "was refused: The run in" in caplog.text and "seed: 0 -> 1" in caplog.text
+
+
 def _hold(path, ready, release):
     with RunDirectory.open(path, CONFIG, resume="auto") as run:
         run.begin()

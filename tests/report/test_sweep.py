@@ -14,8 +14,10 @@ import pytest
 import yaml
 
 from torchrl_esr.envs import get_task_pair
-from torchrl_esr.report.sweep import expected_points, read_run, scan_sweep, write_sweep_report
+from torchrl_esr.report.sweep import ERROR_NAME, LOCK_NAME, expected_points, read_run, scan_sweep, write_sweep_report
+from torchrl_esr.train import run_dir
 from torchrl_esr.train.loop import Progress
+from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.summary import run_summary
 
 REPS = 200
@@ -205,3 +207,19 @@ def test_a_run_fine_tuned_from_a_shared_pretraining_is_marked_in_the_per_run_tab
     rows = [line for line in text.splitlines() if line.startswith("| reacher |") and "| esr |" in line]
     marked = [line for line in rows if "12 (shared pre-training)" in line]
     assert len(rows) == 4 and len(marked) == 1 and "| 1 |" in marked[0]
+
+
+def test_a_failed_run_shows_the_last_line_of_its_error_file(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=sac", "seed=0"])
+    job = write_job(sweep, "sac", 0, lock_pid=os.getpid())  # begun, nobody holds the lock, no summary
+    with RunDirectory.open(job, yaml.safe_load((job / "config.yaml").read_text()), resume=True) as run:
+        try:
+            raise RuntimeError("Error(s) in loading state_dict for ESRLoss")
+        except RuntimeError as error:
+            run.record_failure(error)
+    (record,) = scan_sweep(sweep).records
+    assert record.status == "failed"
+    assert record.note.endswith("error.txt: RuntimeError: Error(s) in loading state_dict for ESRLoss")
+    assert (ERROR_NAME, LOCK_NAME) == (run_dir.ERROR_FILE, run_dir.LOCK_FILE)  # the names the runs write

@@ -72,7 +72,10 @@ __all__ = [
 
 STATUSES = ("finished", "running", "failed", "missing")
 METRICS = ("score", "return")  # the first one an evaluation has is the run's score
+# run-folder files that torchrl_esr.train.run_dir writes (named here, not imported: the report reads
+# folders without the training stack; tests/report/test_sweep.py checks that the names agree)
 LOCK_NAME = ".lock"
+ERROR_NAME = "error.txt"
 MULTIRUN_FILE = "multirun.yaml"
 HYDRA_DIR = ".hydra"
 # Grid keys -> where they live in the resolved config; override keys that set them.
@@ -333,9 +336,17 @@ def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults:
         return RunRecord(point, "running", run)
     logs = sorted(run.glob("*.log"))
     note = "no summary.json and no live lock" + (f"; log: {logs[0].name}" if logs else "")
+    if (run / ERROR_NAME).is_file():
+        note += f"; {ERROR_NAME}: {_last_error(run / ERROR_NAME)}"
     if elsewhere is not None:
         note += f"; {elsewhere}"
     return RunRecord(point, "failed", run, note=note)
+
+
+def _last_error(path: Path) -> str:
+    """The last exception line of a run's ``error.txt`` (the recipe appends one traceback per failure)."""
+    lines = [line for line in path.read_text().splitlines() if line.strip() and not line.startswith(" ")]
+    return lines[-1] if lines else "empty"
 
 
 def _run_folders(root: Path, skip: Path | None) -> list[Path]:

@@ -11,7 +11,10 @@ between a new run and a resumed one from ``resume``:
 
 ``config.yaml`` is written by :meth:`RunDirectory.begin`, once the run's data, envs and
 learner have been built; a start that fails before it leaves no run behind, so the same
-command can be given again.
+command can be given again. A run that fails after it appends the traceback to the folder's
+``error.txt`` (kept across attempts; the sweep report shows its last line). In a grid every
+failure and refusal is also logged as it happens: Hydra's multirun holds a job's exception back
+until the whole grid has ended.
 """
 
 from __future__ import annotations
@@ -19,12 +22,17 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import logging
 import os
+import time
+import traceback
 from pathlib import Path
 
 import yaml
 
 from torchrl_esr.errors import ConfigError
+
+logger = logging.getLogger(__name__)
 
 # Settings that may differ between a run and its resumption: a moved folder resumes, and a finished
 # run copied into another grid's folder counts there when only the grid's name differs.
@@ -32,6 +40,7 @@ RESUMABLE_CHANGES = frozenset(
     {"resume", "progress", "threads", "logger", "run_dir", "shared_pretraining", "experiment_name"}
 )
 LOCK_FILE = ".lock"
+ERROR_FILE = "error.txt"
 # Settings added to the configs after runs were started, each with the value that behaves as
 # its absence did: a run whose saved config lacks one resumes when the new config holds that value.
 ADDED_SETTINGS = {
@@ -97,8 +106,10 @@ class RunDirectory:
         lock_fd: int,
         threads: int | None = None,
         overrides: list[str] | None = None,
+        in_grid: bool = False,
     ):
         self.path = Path(path)
+        self.in_grid = in_grid  # a job of a Hydra multirun, whose exceptions Hydra holds back until the grid ends
         self.config = config
         self.resuming = resuming
         self._lock_fd: int | None = lock_fd
@@ -146,11 +157,16 @@ class RunDirectory:
                     f"resume=true but {path} holds no run (no config.yaml). Point run_dir at the folder of "
                     "the run to continue, or drop resume=true to start a new run."
                 )
-        except BaseException:
+        except BaseException as error:
             _unlock(path, lock_fd, remove=not saved.exists())
             _remove_if_empty(path)
+            if in_grid:
+                logger.error("The run in %s was refused: %s", path, error)
             raise
-        return cls(path, config, resuming=saved.exists(), lock_fd=lock_fd, threads=threads, overrides=overrides)
+        return cls(
+            path, config, resuming=saved.exists(), lock_fd=lock_fd, threads=threads, overrides=overrides,
+            in_grid=in_grid,
+        )  # fmt: skip
 
     def begin(self) -> None:
         """Record a new run: ``config.yaml`` (resolved) and ``overrides.yaml`` (its command line)."""
@@ -173,15 +189,33 @@ class RunDirectory:
             if not self._begun:
                 _remove_if_empty(self.path)
 
+    def record_failure(self, error: BaseException) -> None:
+        """Append ``error``'s traceback to ``error.txt`` once the run has begun; in a grid, log it now too."""
+        what = f"{type(error).__name__}: {error}"
+        if self._begun:
+            stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+            with open(self.error_file, "a") as file:
+                file.write(f"--- {stamp}, pid {os.getpid()}\n" + "".join(traceback.format_exception(error)))
+        if self.in_grid and self._begun:
+            logger.error("The run in %s failed: %s (traceback in %s)", self.path, what, self.error_file)
+        elif self.in_grid:
+            logger.error("The run in %s could not start: %s", self.path, what)
+
     def __enter__(self) -> RunDirectory:
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, exc_type, error, tb) -> None:
+        if isinstance(error, Exception):  # not a stop (SystemExit) or an interrupt
+            self.record_failure(error)
         self.close()
 
     @property
     def config_file(self) -> Path:
         return self.path / "config.yaml"
+
+    @property
+    def error_file(self) -> Path:
+        return self.path / ERROR_FILE
 
     @property
     def checkpoint_dir(self) -> Path:

@@ -1,0 +1,4 @@
+- algo=esr_alpha_reset
+- env=reacher_bl_br
+- seed=0
+- experiment=exploration_screen

@@ -223,3 +223,17 @@ def test_a_failed_run_shows_the_last_line_of_its_error_file(tmp_path):
     assert record.status == "failed"
     assert record.note.endswith("error.txt: RuntimeError: Error(s) in loading state_dict for ESRLoss")
     assert (ERROR_NAME, LOCK_NAME) == (run_dir.ERROR_FILE, run_dir.LOCK_FILE)  # the names the runs write
+
+
+def test_the_probability_of_improvement_is_given_for_the_final_score_and_for_the_area(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=esr,sac", "seed=range(0,2)"])
+    for seed in range(2):  # esr ends higher (10 > 6) but has the smaller area (5 < 7)
+        write_job(sweep, "esr", seed, result=summary("esr", seed, 1.0, [0.0, 10.0]))
+        write_job(sweep, "sac", seed, result=summary("sac", seed, None, [8.0, 6.0]))
+    text, data = write_sweep_report(scan_sweep(sweep), tmp_path / "out", reps=REPS)
+    (final,), (area,) = data["probability_of_improvement"], data["probability_of_improvement_area"]
+    assert (final["x"], final["y"], area["x"], area["y"]) == ("esr", "sac", "esr", "sac")
+    assert final["probability"] == pytest.approx(1.0) and area["probability"] == pytest.approx(0.0)
+    assert "## Probability of improvement of the ESR rows (area under the online curve)" in text

@@ -479,11 +479,12 @@ def probability_of_improvement(
     }
 
 
-def _improvements(rows: Sequence[dict], **kwargs) -> list[dict]:
-    """P(ESR row > other row) of the final online score, per cell and over the cells both share."""
+def _improvements(rows: Sequence[dict], key: str = "online", **kwargs) -> list[dict]:
+    """P(ESR row > other row) of ``row[key]`` (the final online score, or ``"area"``), per cell and
+    over the cells both share."""
     scores: dict[str, dict[str, list[float]]] = {}
     for row in rows:
-        scores.setdefault(row["method"], {}).setdefault(row["cell"], []).append(row["online"])
+        scores.setdefault(row["method"], {}).setdefault(row["cell"], []).append(row[key])
     out = []
     for x, y in itertools.permutations(scores, 2):
         if not is_esr(x):
@@ -627,6 +628,7 @@ def write_sweep_report(
         "final": None,
         "area_under_curve": None,
         "probability_of_improvement": [],
+        "probability_of_improvement_area": [],
         "curves": {},
         "runs": rows,
     }
@@ -635,6 +637,7 @@ def write_sweep_report(
         final = score_summary(_results(rows, "online"), **kwargs)
         area = score_summary(_results(rows, "area"), **kwargs)
         improvements = _improvements(rows, **kwargs)
+        area_improvements = _improvements(rows, "area", **kwargs)
         figures, notes = [], []
         for cell in final["envs"]:
             steps, curves, cell_notes = _curves(rows, cell)
@@ -655,7 +658,12 @@ def write_sweep_report(
                     for m, agg in aggregate_curves(curves, **kwargs).items()
                 },
             }
-        data.update(final=final, area_under_curve=area, probability_of_improvement=improvements)
+        data.update(
+            final=final,
+            area_under_curve=area,
+            probability_of_improvement=improvements,
+            probability_of_improvement_area=area_improvements,
+        )
         body = [
             "## Offline score on M_i → online score on M_j",
             "",
@@ -671,6 +679,10 @@ def write_sweep_report(
             "",
             f"rliable's P(X > Y) (Mann-Whitney U over seeds, averaged over tasks), {confidence:.0%} "
             f"stratified-bootstrap CI with {reps} replications; 'all shared' pools the pairs and levels both rows ran.",
+            "",
+            "## Probability of improvement of the ESR rows (area under the online curve)",
+            "",
+            _improvement_table(area_improvements),
             "",
             "## Online learning curves",
             "",

@@ -10,7 +10,8 @@ sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/repor
 - ``report.md``: the table "offline score on M_i -> online score on M_j" per pair, data level and
   method (IQM [95% stratified-bootstrap CI] over seeds), the same for the area under the online
   curve, the probability of improvement of every ESR row over every other method (of the final
-  score and of the area), the learning curves, the finished runs one by one, and every missing, running or failed grid point;
+  score and of the area), the learning curves, the finished runs one by one, and every missing,
+  running or failed grid point;
 - ``report.json``: the same numbers, every grid point with its status, the curves' IQM and CI;
 - ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals.
 

@@ -192,14 +192,15 @@ class RunDirectory:
     def record_failure(self, error: BaseException) -> None:
         """Append ``error``'s traceback to ``error.txt`` once the run has begun; in a grid, log it now too."""
         what = f"{type(error).__name__}: {error}"
-        if self._begun:
-            stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-            with open(self.error_file, "a") as file:
-                file.write(f"--- {stamp}, pid {os.getpid()}\n" + "".join(traceback.format_exception(error)))
-        if self.in_grid and self._begun:
+        if not self._begun:
+            if self.in_grid:
+                logger.error("The run in %s could not start: %s", self.path, what)
+            return
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        with open(self.error_file, "a") as file:
+            file.write(f"--- {stamp}, pid {os.getpid()}\n" + "".join(traceback.format_exception(error)))
+        if self.in_grid:
             logger.error("The run in %s failed: %s (traceback in %s)", self.path, what, self.error_file)
-        elif self.in_grid:
-            logger.error("The run in %s could not start: %s", self.path, what)
 
     def __enter__(self) -> RunDirectory:
         return self

@@ -27,7 +27,7 @@ from torchrl_esr.train.builders import (
     normalized,
     offline_dataset,
 )
-from torchrl_esr.train.config import check_budget, check_config
+from torchrl_esr.train.config import check_config, check_learner
 from torchrl_esr.train.seeding import seed_everything, set_threads
 from torchrl_esr.train.shared_pretraining import SharedPretraining
 from torchrl_esr.train.summary import run_summary
@@ -56,7 +56,7 @@ def main(cfg: DictConfig) -> None:
 
         # Create the agent (loss, optimiser, target updates) and its replay buffers
         agent = make_agent(config["algo"], config["network"], pair, compile=cfg.compile)
-        check_budget(config, pretrains=agent.pretrains)
+        check_learner(config, pretrains=agent.pretrains)
         buffers = make_buffers(agent, train_data, pair, config)
 
         # Create the logger and record the run

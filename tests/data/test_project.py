@@ -9,6 +9,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import pytest
+import torch
 from data_fakes import drop_checksums, make_episodes
 
 import torchrl_esr.data.project as project
@@ -142,3 +143,12 @@ def test_collected_datasets_record_their_env_specs(tmp_path, faked):
     meta = json.loads((tmp_path / EXPERT / "data" / "metadata.json").read_text())
     assert json.loads(meta["env_spec"])["id"] == "torchrl_esr/reacher-top_left-v0"
     assert json.loads(meta["eval_env_spec"])["id"] == "torchrl_esr/reacher-bottom_left-v0"
+
+
+def test_no_dataset_reads_nothing_and_normalises_nothing(tmp_path):
+    dataset = offline_dataset({**dataset_cfg(tmp_path), "kind": "none", "collect_if_missing": True}, PAIR)
+    assert len(dataset) == 0 and dataset.dataset_id == "none"
+    assert (dataset.obs_dim, dataset.action_dim) == (6, 2)  # the reacher's specs
+    obs = torch.randn(4, 6)
+    torch.testing.assert_close(dataset.normalize(obs), obs, rtol=0, atol=0)
+    assert not any(tmp_path.iterdir())  # nothing collected, no lock taken

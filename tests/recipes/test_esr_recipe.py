@@ -263,6 +263,18 @@ def composed(*overrides):
     return OmegaConf.to_container(cfg, resolve=True) if "hydra" not in cfg else OmegaConf.to_container(cfg)
 
 
+def test_sac_from_scratch_runs_without_a_dataset(tmp_path):
+    run_dir = tmp_path / "run"
+    run_recipe(
+        "env=reacher", "algo=sac", "dataset=none", f"dataset.root={tmp_path / 'no_datasets'}",
+        f"run_dir={run_dir}", "finetune.frames=1000", "finetune.eval_every=1000", "algo.random_frames=500", *TINY,
+    )  # fmt: skip
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["dataset"] == {"id": "none", "source": "none", "transitions": 0}
+    assert summary["online"]["frames"] == 1000 and summary["offline"]["gradient_steps"] == 0
+    assert not (tmp_path / "no_datasets").exists()  # nothing was read or collected
+
+
 def test_unknown_env_is_a_clear_command_line_error(tmp_path):
     result = run_recipe("env=quadrupedd", f"run_dir={tmp_path / 'x'}", check=False)
     assert result.returncode != 0

@@ -10,7 +10,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from torchrl_esr.errors import ConfigError
-from torchrl_esr.train.config import check_budget, check_config
+from torchrl_esr.train.config import check_config, check_learner
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -62,9 +62,19 @@ def test_the_defaults_of_every_scale_pass():
 
 def test_no_pretraining_steps_needs_a_pretrained_agent():
     with pytest.raises(ConfigError, match="pretrain.steps=0 skips pre-training.*pretrained="):
-        check_budget(composed("pretrain.steps=0"), pretrains=True)
-    check_budget(composed("pretrain.steps=0", "pretrained=x.pt"), pretrains=True)
-    check_budget(composed("pretrain.steps=0", "algo=sac"), pretrains=False)  # SAC from scratch has no offline phase
+        check_learner(composed("pretrain.steps=0"), pretrains=True)
+    check_learner(composed("pretrain.steps=0", "pretrained=x.pt"), pretrains=True)
+    check_learner(composed("pretrain.steps=0", "algo=sac"), pretrains=False)  # SAC from scratch has no offline phase
+
+
+@pytest.mark.parametrize(
+    "algo, use",
+    [("esr", "pre-trains on M_i's data"), ("rlpd", "fine-tunes on finetune.data=symmetric")],
+)
+def test_no_dataset_is_refused_to_a_learner_that_reads_offline_data(algo, use):
+    with pytest.raises(ConfigError, match=f"dataset=none gives no offline data, but algo={algo} {use}. Fix:"):
+        check_learner(composed("dataset=none", f"algo={algo}"), pretrains=algo == "esr")
+    check_learner(composed("dataset=none", "algo=sac"), pretrains=False)
 
 
 def test_a_rejected_setting_leaves_nothing_on_disk(tmp_path):

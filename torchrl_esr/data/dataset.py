@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
+import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -19,9 +20,12 @@ from torchrl_esr.data.minari_io import (
     open_hdf5,
     read_minari,
 )
+from torchrl_esr.data.ted import make_transitions
 from torchrl_esr.data.validation import validate_transitions
 
-__all__ = ["OBS_STD_FLOOR", "OfflineDataset", "load_dataset"]
+__all__ = ["NO_DATASET", "OBS_STD_FLOOR", "OfflineDataset", "load_dataset"]
+
+NO_DATASET = "none"  # dataset.kind (and OfflineDataset.dataset_id) of a run without offline data
 
 # Observation dimensions that (almost) never change get this std, so normalising them
 # does not blow up tiny numerical noise.
@@ -57,6 +61,21 @@ class OfflineDataset:
         mean = obs.mean(0)
         std = obs.std(0, correction=0).clamp_min(OBS_STD_FLOOR)
         return cls(data, mean.float(), std.float(), dataset_id, source or dataset_id, dict(metadata or {}))
+
+    @classmethod
+    def empty(cls, obs_dim: int, action_dim: int) -> OfflineDataset:
+        """No transitions and the identity normalisation (mean 0, std 1): the data of a run that
+        learns from scratch (``dataset=none``)."""
+        data = make_transitions(
+            observation=np.zeros((0, obs_dim)),
+            action=np.zeros((0, action_dim)),
+            reward=np.zeros(0),
+            next_observation=np.zeros((0, obs_dim)),
+            terminated=np.zeros(0, dtype=bool),
+            truncated=np.zeros(0, dtype=bool),
+            episode=np.zeros(0),
+        )
+        return cls(data, torch.zeros(obs_dim), torch.ones(obs_dim), NO_DATASET, NO_DATASET)
 
     def normalize(self, obs: torch.Tensor) -> torch.Tensor:
         """``(obs - obs_mean) / obs_std`` on ``obs``'s device, for any leading shape."""

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 from filelock import FileLock, Timeout
 
 from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id, project_level
-from torchrl_esr.data.dataset import OfflineDataset, load_dataset
+from torchrl_esr.data.dataset import NO_DATASET, OfflineDataset, load_dataset
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.minari_io import minari_dataset_dir, minari_root
 
@@ -97,12 +97,15 @@ def ensure_levels(
 def offline_dataset(dataset_cfg: Mapping, pair: TaskPair) -> OfflineDataset:
     """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set.
 
-    A project dataset (``source`` unset) is read only once complete and checked against
-    the config's collection settings; another job collecting it is waited for.
+    ``kind: none`` (``dataset=none``) reads nothing: :meth:`OfflineDataset.empty`. A project
+    dataset (``source`` unset) is read only once complete and checked against the config's
+    collection settings; another job collecting it is waited for.
     """
     from torchrl_esr.envs import env_dims
 
     obs_dim, action_dim = env_dims(pair.family)
+    if dataset_cfg.get("kind") == NO_DATASET:
+        return OfflineDataset.empty(obs_dim, action_dim)
     namespace = dataset_cfg.get("namespace", "esr")
     root = dataset_cfg.get("root")
     is_project_id = not dataset_cfg.get("source")

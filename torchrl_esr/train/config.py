@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import TaskPair, get_task_pair
 from torchrl_esr.envs.registry import DMC_FAMILIES
 from torchrl_esr.errors import ConfigError
 
-__all__ = ["POSITIVE_SETTINGS", "check_budget", "check_config", "resolve_finetune_data"]
+__all__ = ["POSITIVE_SETTINGS", "check_config", "check_learner", "resolve_finetune_data"]
 
 # (setting, lowest valid value): counts, sizes and intervals that must be positive.
 POSITIVE_SETTINGS = (
@@ -101,14 +102,26 @@ def check_config(cfg: Mapping) -> TaskPair:
     return pair
 
 
-def check_budget(cfg: Mapping, *, pretrains: bool) -> None:
-    """A learner that pre-trains needs pre-training steps or a ``pretrained=`` agent."""
+def check_learner(cfg: Mapping, *, pretrains: bool) -> None:
+    """What the learner needs: a learner that pre-trains needs pre-training steps or a
+    ``pretrained=`` agent, and offline data (as does one that mixes them into fine-tuning)."""
+    algo = cfg["algo"]["name"]
     if pretrains and cfg["pretrain"]["steps"] == 0 and not cfg.get("pretrained"):
         raise ConfigError(
-            f"pretrain.steps=0 skips pre-training, but algo={cfg['algo']['name']} learns offline first. "
+            f"pretrain.steps=0 skips pre-training, but algo={algo} learns offline first. "
             "Fix: set pretrain.steps > 0, or pass pretrained=<path to a pretrained.pt> to fine-tune a "
             "pre-trained agent."
         )
+    if cfg["dataset"]["kind"] == NO_DATASET:
+        pair = get_task_pair(cfg["env"]["name"])
+        finetune_data = resolve_finetune_data(cfg["finetune"]["data"], pair, cfg["algo"]["finetune_data"])
+        if pretrains or finetune_data != "online":
+            use = "pre-trains on M_i's data" if pretrains else f"fine-tunes on finetune.data={finetune_data}"
+            raise ConfigError(
+                f"dataset=none gives no offline data, but algo={algo} {use}. Fix: choose a dataset "
+                "(dataset=project, the default, or dataset=minari|d4rl|utds dataset.source=...); "
+                "dataset=none is for methods that learn from scratch (algo=sac)."
+            )
 
 
 def resolve_finetune_data(mode: str, pair: TaskPair, algo_default: str | None = None) -> str:

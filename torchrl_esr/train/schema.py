@@ -277,7 +277,8 @@ class DatasetConfig:
     """The offline dataset of M_i (``recipes/config/dataset/``)."""
 
     kind: str = MISSING
-    """``project`` (collected by this project), ``utds``, ``d4rl`` or ``minari``"""
+    """``project`` (collected by this project), ``utds``, ``d4rl``, ``minari``, or ``none`` (no offline data:
+    a method learning from scratch)"""
     namespace: str = MISSING
     """Minari namespace of project datasets (one per scale, so budgets never mix)"""
     level: str = MISSING

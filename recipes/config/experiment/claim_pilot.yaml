@@ -1,15 +1,15 @@
 # @package _global_
 # Choosing a paper pair for the claim at CPU scale by cost, not by ESR's result: SAC from scratch,
 # one seed, 50k online steps on each candidate's online task (medium scale); the pair where SAC
-# makes the clearest progress is the one to run ESR and the baselines on.
+# makes the clearest progress is the one to run ESR and the baselines on. Without a dataset its
+# observations are not normalised (the grid's SAC, like every method there, uses M_i's statistics).
 # Report: python recipes/report.py multirun/claim_pilot
 #   python recipes/esr_o2o.py -m experiment=claim_pilot [hydra/launcher=local|slurm]
 defaults:
   - override /scale: medium
+  - override /dataset: none  # SAC from scratch needs no dataset: the three pairs not chosen never collect one
 
 experiment_name: claim_pilot
-dataset:
-  collect_if_missing: true   # SAC reads M_i's dataset for its observation statistics
 progress: false
 hydra:
   sweeper:

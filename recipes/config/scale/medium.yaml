@@ -1,22 +1,24 @@
 # @package _global_
-# One of the paper's own pairs at CPU scale: the small scale's networks, 30k offline steps, 50k
-# online steps, evaluations every 5k steps with 5 episodes. Sized (from the small scale's update
-# rate, not yet measured at this scale) for about 20 minutes per ESR run on one core here.
+# One of the paper's own pairs at CPU scale: 64-wide networks (n = 6), 10k offline steps, 50k online
+# steps at 0.5 updates per step (the paper: UTD 1), evaluations every 5k steps with 5 episodes. Sized
+# from update times measured here (walker, one core, batch 256, width 64: ESR 47 ms offline, 35 ms
+# online; SAC 22 ms; at width 128 ESR takes 65-68 ms) for about 25 minutes per ESR run on one core:
+# at UTD 1 it would be about 45. The paper's networks are 1024 wide.
 scale_name: medium
 threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 network:
   num_members: 6
-  sf_cells: [128, 128]
-  critic_cells: [128, 128]
-  head_cells: [128]
-  actor_cells: [128, 128]
+  sf_cells: [64, 64]
+  critic_cells: [64, 64]
+  head_cells: [64]
+  actor_cells: [64, 64]
 dataset:
   namespace: esr-medium
   collect_frames: 100000   # TD3 frames on M_i (UTDS used 2M)
   collect:
     td3: {hidden: 256, batch_size: 256, init_random_frames: 10000, frames_per_batch: 1000, lr: 3.0e-4}
 pretrain:
-  steps: 30000
+  steps: 10000
   batch_size: 256
   eval_every: 5000
   log_every: 500
@@ -26,7 +28,7 @@ finetune:
   frames: 50000
   frames_per_batch: 500    # divides a segment of every pair (Jaco episodes are 250 steps)
   segment_episodes: 2
-  utd_ratio: 1
+  utd_ratio: 0.5          # the paper: 1; halved for CPU time, alike for every method
   random_frames: 0
   batch_size: 256
   buffer_size: 1000000

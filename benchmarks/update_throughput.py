@@ -1,12 +1,12 @@
 """Gradient updates per second of one full ESR-O2O update, beside TorchRL's REDQ and SAC.
 
     MUJOCO_GL=disable python benchmarks/update_throughput.py [--quick] [--threads T]
-        [--device cpu|cuda] [--compile all|largest|first|none] [--out benchmarks/results]
+        [--device cpu|cuda] [--compile all|largest|first|none] [--hidden W] [--out benchmarks/results]
 
 One update is: the loss forward, the sum of its ``loss_*`` entries, backward, one Adam
 step over every trainable parameter, and ``torchrl.objectives.SoftUpdate.step()``, on a
-batch of 256 random transitions. Widths: psi cells (256, 256), Q head (256,), actor
-(256, 256); the REDQ and SAC critics are ``num_qvalue_nets`` ReLU MLPs 256x2 on
+batch of 256 random transitions. Widths (``--hidden``, default 256): psi cells (256, 256), Q head
+(256,), actor (256, 256); the REDQ and SAC critics are ``num_qvalue_nets`` ReLU MLPs 256x2 on
 concat(observation, action) with the same actor. Configurations timed at each ensemble
 size n, on walker (obs 24, act 6) and quadruped (obs 78, act 12) sizes:
 
@@ -474,6 +474,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "each on CPU): every (env, n), each env's largest n, the first env's largest n, or nowhere "
         "(default: largest; first with --quick)",
     )
+    parser.add_argument("--hidden", type=int, default=HIDDEN, help=f"width of every hidden layer (default {HIDDEN})")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     return parser.parse_args(argv)
 
@@ -510,7 +511,7 @@ def run(args: argparse.Namespace) -> dict:
                 warmup=warmup,
                 rounds=rounds,
                 seconds_per_sample=seconds_per_sample,
-                hidden=HIDDEN,
+                hidden=args.hidden,
                 batch_size=BATCH_SIZE,
             )
             print(f"{env} n={n}: {time.perf_counter() - start:.0f} s", flush=True)
@@ -522,6 +523,7 @@ def run(args: argparse.Namespace) -> dict:
         f" --compile {args.compile}" if args.compile else ""
     )
     command += f" --envs {' '.join(args.envs)}" if list(args.envs) != list(ENVS) else ""
+    command += f" --hidden {args.hidden}" if args.hidden != HIDDEN else ""
     return {
         "settings": {
             "device": str(device),
@@ -530,7 +532,7 @@ def run(args: argparse.Namespace) -> dict:
             "members": list(members),
             "compile": compile_mode,
             "batch_size": BATCH_SIZE,
-            "hidden": HIDDEN,
+            "hidden": args.hidden,
             "warmup": warmup,
             "rounds": rounds,
             "command": command,
@@ -556,8 +558,9 @@ def main(argv: Sequence[str] | None = None) -> dict:
     report = run(args)
     print_table(report)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "update_throughput.json").write_text(json.dumps(report, indent=2) + "\n")
-    (args.out / "update_throughput.md").write_text(markdown(report))
+    name = "update_throughput" + (f"_hidden{args.hidden}" if args.hidden != HIDDEN else "")
+    (args.out / f"{name}.json").write_text(json.dumps(report, indent=2) + "\n")
+    (args.out / f"{name}.md").write_text(markdown(report))
     return report
 
 

@@ -145,6 +145,18 @@ def test_main_writes_json_and_markdown(ut, monkeypatch, tmp_path):
     assert md.count("\n| 1 |") == 1 and md.count("\n| 2 |") == 1
 
 
+def test_another_width_is_timed_and_written_beside_the_default_table(ut, monkeypatch, tmp_path):
+    monkeypatch.setattr(ut, "HIDDEN", 8)
+    monkeypatch.setattr(ut, "BATCH_SIZE", 8)
+    monkeypatch.setattr(ut, "PEAK_SIZE_CPU", 64)
+    args = ["--quick", "--threads", "1", "--members", "2", "--envs", "walker", "--compile", "none"]
+    ut.main([*args, "--hidden", "4", "--out", str(tmp_path)])
+    written = json.loads((tmp_path / "update_throughput_hidden4.json").read_text())
+    assert written["settings"]["hidden"] == 4 and written["settings"]["command"].endswith("--hidden 4")
+    assert not (tmp_path / "update_throughput.json").exists()  # the default width's table is left alone
+    assert "hidden 4" in (tmp_path / "update_throughput_hidden4.md").read_text()
+
+
 def test_bad_device_is_named(ut, tmp_path):
     if torch.cuda.is_available():
         pytest.skip("a GPU is present")

@@ -13,6 +13,8 @@ from typing import NamedTuple
 import pytest
 import yaml
 
+import torchrl_esr.report.sweep as sweep_module
+from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
 from torchrl_esr.report.sweep import ERROR_NAME, LOCK_NAME, expected_points, read_run, scan_sweep, write_sweep_report
 from torchrl_esr.train import run_dir
@@ -237,3 +239,21 @@ def test_the_probability_of_improvement_is_given_for_the_final_score_and_for_the
     assert (final["x"], final["y"], area["x"], area["y"]) == ("esr", "sac", "esr", "sac")
     assert final["probability"] == pytest.approx(1.0) and area["probability"] == pytest.approx(0.0)
     assert "## Probability of improvement of the ESR rows (area under the online curve)" in text
+
+
+def test_a_run_without_a_dataset_is_reported_at_level_none(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=sac", "seed=0,1", "dataset=none"])
+    multirun = yaml.safe_load((sweep / "multirun.yaml").read_text())
+    multirun["dataset"]["kind"] = "none"  # dataset/none.yaml keeps project.yaml's unused level
+    (sweep / "multirun.yaml").write_text(yaml.safe_dump(multirun))
+    job = write_job(sweep, "sac", 0, result=summary("sac", 0, None, SAC_CURVE))
+    job_config = yaml.safe_load((job / "config.yaml").read_text())
+    job_config["dataset"]["kind"] = "none"
+    (job / "config.yaml").write_text(yaml.safe_dump(job_config))
+    expected, _ = expected_points(sweep / "multirun.yaml")
+    assert {p.level for p in expected} == {sweep_module.NO_DATASET}
+    result = scan_sweep(sweep)
+    assert statuses(result) == {("sac", 0): "finished", ("sac", 1): "missing"}  # the run found is an expected point
+    assert NO_DATASET == sweep_module.NO_DATASET  # the kind the data package gives dataset=none

@@ -78,6 +78,7 @@ LOCK_NAME = ".lock"
 ERROR_NAME = "error.txt"
 MULTIRUN_FILE = "multirun.yaml"
 HYDRA_DIR = ".hydra"
+NO_DATASET = "none"  # dataset.kind of a run without offline data (torchrl_esr.data); its level is reported as this
 # Grid keys -> where they live in the resolved config; override keys that set them.
 GRID_KEYS = {"env": ("env", "name"), "algo": ("algo", "name"), "level": ("dataset", "level"), "seed": ("seed",)}
 OVERRIDE_KEYS = {
@@ -181,6 +182,11 @@ def _grid_key(key: str) -> str:
     return OVERRIDE_KEYS.get(key, key)
 
 
+def _level_or(config: Mapping, level):
+    """``level``, or ``none`` for a config without offline data (``dataset=none``: its level is unused)."""
+    return NO_DATASET if _lookup(config, ("dataset", "kind")) == NO_DATASET else level
+
+
 def expected_points(multirun_file: str | os.PathLike) -> tuple[list[GridPoint], list[str]]:
     """The grid a ``multirun.yaml`` asks for, and its variant keys (swept keys beyond the four).
 
@@ -205,7 +211,7 @@ def expected_points(multirun_file: str | os.PathLike) -> tuple[list[GridPoint], 
             swept.discard(key)
     for key, path in GRID_KEYS.items():
         if key not in values:
-            value = _lookup(multirun, path)
+            value = _level_or(multirun, _lookup(multirun, path)) if key == "level" else _lookup(multirun, path)
             if value is None:
                 raise ValueError(f"{multirun_file} sets no {'.'.join(path)} and no override of it sweeps or sets it")
             values[key] = [str(value)]
@@ -314,6 +320,8 @@ def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults:
             value = overrides.get(key)
         if value is None and defaults is not None:
             value = _lookup(defaults, path)
+        if key == "level":
+            value = _level_or(config or defaults or {}, value)
         if value is None:
             raise ValueError(f"{run}: neither config.yaml nor .hydra/overrides.yaml gives {'.'.join(path)}")
         fields[key] = str(value)

@@ -1,0 +1,4 @@
+- env=jaco_tl_bl
+- algo=sac
+- seed=0
+- experiment=claim_pilot

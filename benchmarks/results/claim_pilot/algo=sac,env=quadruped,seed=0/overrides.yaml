@@ -1,0 +1,4 @@
+- env=quadruped
+- algo=sac
+- seed=0
+- experiment=claim_pilot

@@ -1,0 +1,4 @@
+- env=walker_run_jump
+- algo=sac
+- seed=0
+- experiment=claim_pilot

@@ -1,0 +1,4 @@
+- env=walker_walk_flip
+- algo=sac
+- seed=0
+- experiment=claim_pilot

@@ -156,7 +156,10 @@ def test_report_tables_hold_the_hand_computed_iqm(sweep_dir, tmp_path):
 
 def test_report_lists_missing_running_and_failed_points_and_writes_its_files(sweep_dir, tmp_path):
     out = tmp_path / "out"
+    (out / "curves").mkdir(parents=True)
+    (out / "curves" / "reacher__another-level.png").write_bytes(b"an earlier report's cell")
     text, data = write_sweep_report(scan_sweep(sweep_dir), out, reps=REPS)
+    assert [p.name for p in (out / "curves").iterdir()] == [Path(data["curves"][CELL]["png"]).name]
     not_finished = text.split("## Runs not in the tables")[1]
     for status, seed in (("Missing", 3), ("Running", 1), ("Failed", 2)):
         section = not_finished.split(f"### {status} (1)")[1].split("###")[0]

@@ -595,7 +595,8 @@ def write_sweep_report(
     seed: int = 0,
     command: str | None = None,
 ) -> tuple[str, dict]:
-    """Write ``report.md``, ``report.json`` and ``curves/<pair>__<level>.png`` under ``out``.
+    """Write ``report.md``, ``report.json`` and ``curves/<pair>__<level>.png`` under ``out``
+    (removing the curves of cells an earlier report had and this one has not).
 
     Returns the Markdown text and the JSON dict that were written.
     """
@@ -666,6 +667,9 @@ def write_sweep_report(
                     for m, agg in aggregate_curves(curves, **kwargs).items()
                 },
             }
+        for stale in sorted((out / "curves").glob("*.png")):  # a cell of an earlier report, gone from this one
+            if stale.relative_to(out).as_posix() not in figures:
+                stale.unlink()
         data.update(
             final=final,
             area_under_curve=area,

@@ -10,13 +10,22 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pytest
 import yaml
 
 import torchrl_esr.report.sweep as sweep_module
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
-from torchrl_esr.report.sweep import ERROR_NAME, LOCK_NAME, expected_points, read_run, scan_sweep, write_sweep_report
+from torchrl_esr.report.sweep import (
+    ERROR_NAME,
+    LOCK_NAME,
+    expected_points,
+    pairwise_improvement,
+    read_run,
+    scan_sweep,
+    write_sweep_report,
+)
 from torchrl_esr.train import run_dir
 from torchrl_esr.train.loop import Progress
 from torchrl_esr.train.run_dir import RunDirectory
@@ -260,3 +269,15 @@ def test_a_run_without_a_dataset_is_reported_at_level_none(tmp_path):
     result = scan_sweep(sweep)
     assert statuses(result) == {("sac", 0): "finished", ("sac", 1): "missing"}  # the run found is an expected point
     assert NO_DATASET == sweep_module.NO_DATASET  # the kind the data package gives dataset=none
+
+
+@pytest.mark.parametrize("runs_x, runs_y, tasks", [(1, 1, 1), (5, 5, 1), (3, 7, 4), (6, 2, 5)])
+def test_the_pairwise_improvement_equals_rliables(runs_x, runs_y, tasks):
+    from rliable import metrics
+
+    rng = np.random.default_rng(runs_x * 100 + runs_y * 10 + tasks)
+    x = rng.integers(0, 4, size=(runs_x, tasks)).astype(float)  # few values: many ties
+    y = rng.integers(0, 4, size=(runs_y, tasks)).astype(float)
+    assert pairwise_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y), abs=1e-12)
+    assert pairwise_improvement(x, x) == pytest.approx(0.5)
+    assert pairwise_improvement(x + 10, y) == 1.0

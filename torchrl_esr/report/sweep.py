@@ -30,7 +30,8 @@ methods without pre-training), online = last evaluation on M_j, area = mean over
 evaluations (the area under the learning curve divided by its length, for evenly spaced
 evaluations). Aggregates are :mod:`torchrl_esr.report.aggregate`'s IQM with stratified-bootstrap
 intervals over seeds; the probability of improvement is rliable's
-(``metrics.probability_of_improvement``, Mann-Whitney U) with its stratified-bootstrap interval.
+(``metrics.probability_of_improvement``, Mann-Whitney U, computed by :func:`pairwise_improvement`)
+with its stratified-bootstrap interval.
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ __all__ = [
     "Sweep",
     "expected_points",
     "is_esr",
+    "pairwise_improvement",
     "probability_of_improvement",
     "read_run",
     "run_score",
@@ -454,6 +456,19 @@ def _results(rows: Sequence[dict], key: str) -> dict:
     return results
 
 
+def pairwise_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable's ``metrics.probability_of_improvement`` as one numpy expression: per task the
+    fraction of run pairs with x > y, ties counting a half (the Mann-Whitney U statistic over
+    ``runs_x * runs_y``), averaged over tasks.
+
+    Workaround: rliable calls ``scipy.stats.mannwhitneyu`` once per task and bootstrap replicate,
+    which made the report of the 90-run exploration screen take over 20 minutes; this gives the
+    same numbers (``tests/report/test_sweep.py``).
+    """
+    diff = scores_x[:, None, :] - scores_y[None, :, :]  # [runs_x, runs_y, tasks]
+    return float(((diff > 0) + 0.5 * (diff == 0)).mean((0, 1)).mean())
+
+
 def probability_of_improvement(
     scores_x: np.ndarray,
     scores_y: np.ndarray,
@@ -462,18 +477,19 @@ def probability_of_improvement(
     confidence: float = DEFAULT_CONFIDENCE,
     seed: int = 0,
 ) -> dict:
-    """rliable's P(X > Y) of ``[runs_x, tasks]`` and ``[runs_y, tasks]`` scores, with its bootstrap CI.
+    """rliable's P(X > Y) of ``[runs_x, tasks]`` and ``[runs_y, tasks]`` scores (:func:`pairwise_improvement`),
+    with rliable's stratified-bootstrap CI.
 
     Returns ``{"probability", "ci": [low, high], "runs_x", "runs_y", "tasks"}``.
     """
     scores_x, scores_y = np.asarray(scores_x, dtype=np.float64), np.asarray(scores_y, dtype=np.float64)
     if scores_x.ndim != 2 or scores_y.ndim != 2 or scores_x.shape[1] != scores_y.shape[1]:
         raise ValueError(f"scores must be [runs, tasks] with the same tasks; got {scores_x.shape}, {scores_y.shape}")
-    library, metrics = _rliable()
+    library, _ = _rliable()
     with _seeded_numpy_global_rng(seed):
         points, intervals = library.get_interval_estimates(
             {"pair": [scores_x, scores_y]},
-            lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
+            lambda x, y: np.array([pairwise_improvement(x, y)]),
             reps=reps,
             confidence_interval_size=confidence,
         )

@@ -2,7 +2,7 @@
 # One of the paper's own pairs at CPU scale: 64-wide networks (n = 6), 10k offline steps, 50k online
 # steps at 0.5 updates per step (the paper: UTD 1), evaluations every 5k steps with 5 episodes.
 # Measured here (one core): an ESR update takes 31 ms, 24 ms with psi frozen
-# (benchmarks/results/update_throughput_hidden64.md; 65-68 ms at width 128), and a SAC run from
+# (benchmarks/results/update_throughput_hidden64.md), and a SAC run from
 # scratch 22.8 min (experiment=claim_pilot; about 60% gradient updates, the rest env steps of
 # collection and of the evaluations' 50k steps); so an ESR run comes to about 30 min, 45 at UTD 1.
 # The paper's networks are 1024 wide.

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+import torch
+from tensordict.nn import (
+    NormalParamExtractor,
+    ProbabilisticTensorDictSequential,
+    TensorDictModule,
+    TensorDictModuleBase,
+    TensorDictSequential,
+)
 from torch import nn
 from torchrl.data import TensorSpec
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
@@ -42,3 +49,47 @@ def make_actor(
         distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
         return_log_prob=True,
     )
+
+
+class TanhNormalDeterministicAction(nn.Module):
+    """``loc -> action``: what ``TanhNormal(loc, scale, low, high).deterministic_sample`` returns.
+
+    The transforms are taken from a ``TanhNormal`` with the same bounds (a safe tanh, then the
+    affine map onto ``[low, high]`` where the bounds are not ``[-1, 1]``) and applied to ``loc``
+    exactly as ``deterministic_sample`` applies them to the root distribution's mean, so the
+    numbers are the same bit for bit; ``scale`` is never read and nothing is scored.
+    """
+
+    def __init__(self, low: torch.Tensor | float = -1.0, high: torch.Tensor | float = 1.0):
+        super().__init__()
+        low, high = torch.as_tensor(low), torch.as_tensor(high)
+        self.transforms = TanhNormal(torch.zeros(low.shape), torch.ones(low.shape), low=low, high=high).transforms
+
+    def forward(self, loc: torch.Tensor) -> torch.Tensor:
+        for transform in self.transforms:
+            loc = transform(loc)
+        return loc  # [*B, A]
+
+
+def deterministic_policy(policy: TensorDictModuleBase) -> TensorDictModuleBase:
+    """``policy``'s action under ``ExplorationType.DETERMINISTIC``, cheaper per call where possible.
+
+    For a tanh-normal ``ProbabilisticActor`` (:func:`make_actor`'s, every SAC-family learner's),
+    a ``TensorDictSequential`` of its own parameter module (shared, so it follows training) and
+    :class:`TanhNormalDeterministicAction`: TorchRL's path also builds the distribution and scores
+    the action, which in an evaluation rollout costs several times the network itself
+    (``benchmarks/env_speed.py``). Any other policy is returned as it is.
+    """
+    if not isinstance(policy, ProbabilisticTensorDictSequential):
+        return policy
+    *param_modules, sampler = policy.module
+    bounds = sampler.distribution_kwargs
+    if (
+        sampler.distribution_class is not TanhNormal
+        or set(bounds) - {"low", "high"}
+        or list(sampler.in_keys) != ["loc", "scale"]
+        or getattr(sampler, "safe", False)
+    ):
+        return policy
+    action = TensorDictModule(TanhNormalDeterministicAction(**bounds), in_keys=["loc"], out_keys=sampler.out_keys[:1])
+    return TensorDictSequential(*param_modules, action)

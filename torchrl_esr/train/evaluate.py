@@ -8,6 +8,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_esr.modules import deterministic_policy
+
 
 @torch.no_grad()
 def evaluate(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_steps: int) -> dict[str, float]:
@@ -18,6 +20,7 @@ def evaluate(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_step
     ``score`` (success x 100, the AntMaze normalised score).
     """
     returns, successes = [], []
+    policy = deterministic_policy(policy)  # the same actions, without building distributions
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
             rollout = env.rollout(max_steps, policy, break_when_any_done=True)

@@ -13,7 +13,9 @@ sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/repor
   score and of the area), the learning curves, the finished runs one by one, and every missing,
   running or failed grid point;
 - ``report.json``: the same numbers, every grid point with its status, the curves' IQM and CI;
-- ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals.
+- ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals;
+- with ``--select-against METHOD``, ``selection.md``: the pre-registered choice among the other
+  methods against METHOD (:mod:`torchrl_esr.report.selection`), also printed.
 
 Exit status: 0, or with ``--strict`` 1 when some grid point has not finished.
 See :mod:`torchrl_esr.report.sweep` for what counts as missing, running and failed.
@@ -27,6 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
+from torchrl_esr.report.selection import select_variant
 from torchrl_esr.report.sweep import scan_sweep, write_sweep_report
 from torchrl_esr.third_party import quiet_console
 
@@ -42,6 +45,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     parser.add_argument("--strict", action="store_true", help="exit 1 when some grid point has not finished")
     parser.add_argument("--quiet", action="store_true", help="do not print the report")
+    parser.add_argument(
+        "--select-against",
+        metavar="METHOD",
+        default=None,
+        help="apply the pre-registered choice (docs/method.md section 2.9) of a variant over METHOD",
+    )
     return parser.parse_args(argv)
 
 
@@ -51,6 +60,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     out = args.out if args.out is not None else args.sweep_dir / "report"
     sweep = scan_sweep(args.sweep_dir, skip=out)
+    methods = sorted({record.point.method for record in sweep.records})
+    if args.select_against is not None and args.select_against not in methods:
+        print(
+            f"--select-against {args.select_against}: not a method of {args.sweep_dir} "
+            f"(its methods: {', '.join(methods)}); name one of them.",
+            file=sys.stderr,
+        )
+        return 2
     text, data = write_sweep_report(
         sweep,
         out,
@@ -61,6 +78,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if not args.quiet:
         print(text)
+    if args.select_against is not None:
+        selection = select_variant(data, args.select_against).markdown()
+        (out / "selection.md").write_text(selection)
+        print(selection)
     counts = data["counts"]
     print(
         f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs; "

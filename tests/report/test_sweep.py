@@ -203,13 +203,18 @@ def test_command_line_writes_the_report_into_the_sweep(sweep_dir, capsys):
     cli = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(cli)
     assert cli.main([str(sweep_dir), "--reps", str(REPS), "--quiet"]) == 0
-    assert cli.main([str(sweep_dir), "--reps", str(REPS), "--quiet", "--strict"]) == 1  # 3 points unfinished
+    strict = [str(sweep_dir), "--reps", str(REPS), "--quiet", "--strict", "--select-against", "sac"]
+    assert cli.main(strict) == 1  # 3 points unfinished
+    selection = (sweep_dir / "report" / "selection.md").read_text()
+    assert "| esr | 14.5 [" in selection and "Provisional, 3 grid points" in selection
+    assert cli.main([str(sweep_dir), "--select-against", "td3"]) == 2  # refused before any work
     assert (sweep_dir / "report" / "report.md").is_file()
     assert (sweep_dir / "report" / "curves").is_dir()
     # The report folder inside the sweep is not mistaken for a run on the second call.
     data = json.loads((sweep_dir / "report" / "report.json").read_text())
     assert data["unreadable"] == [] and data["counts"]["finished"] == 5
-    assert "1 missing" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "1 missing" in out and "--select-against td3: not a method" in err and "esr, sac" in err
 
 
 def test_a_run_fine_tuned_from_a_shared_pretraining_is_marked_in_the_per_run_table(sweep_dir, tmp_path):

@@ -59,6 +59,7 @@ from torchrl_esr.report.aggregate_plot import plot_aggregate_curves
 from torchrl_esr.report.table import format_score_table, score_summary
 
 __all__ = [
+    "ALL_SHARED",
     "GridPoint",
     "RunRecord",
     "Sweep",
@@ -92,6 +93,7 @@ OVERRIDE_KEYS = {
     "seed": "seed",
 }
 ESR_PREFIX = "esr"
+ALL_SHARED = "all shared"  # the cell of a probability of improvement pooled over the pairs and levels
 
 
 @dataclass(frozen=True, order=True)
@@ -522,7 +524,7 @@ def _improvements(rows: Sequence[dict], key: str = "online", **kwargs) -> list[d
         same_seeds = all(len({len(scores[m][c]) for c in shared}) == 1 for m in (x, y))
         if len(shared) > 1 and same_seeds:
             stack = [np.stack([scores[m][c] for c in shared], axis=1) for m in (x, y)]  # [seeds, cells]
-            out.append({"x": x, "y": y, "cell": "all shared", **probability_of_improvement(*stack, **kwargs)})
+            out.append({"x": x, "y": y, "cell": ALL_SHARED, **probability_of_improvement(*stack, **kwargs)})
     return out
 
 

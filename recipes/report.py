@@ -13,7 +13,8 @@ sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/repor
   score and of the area), the learning curves, the finished runs one by one, and every missing,
   running or failed grid point;
 - ``report.json``: the same numbers, every grid point with its status, the curves' IQM and CI;
-- ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals;
+- ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals, and
+  ``curves/all_shared.png`` with every pair and level pooled (IQM over the (pair, seed) runs);
 - with ``--select-against METHOD``, ``selection.md``: the pre-registered choice among the other
   methods against METHOD (:mod:`torchrl_esr.report.selection`), also printed.
 

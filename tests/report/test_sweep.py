@@ -18,6 +18,7 @@ import torchrl_esr.report.sweep as sweep_module
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
 from torchrl_esr.report.sweep import (
+    ALL_SHARED,
     ERROR_NAME,
     LOCK_NAME,
     expected_points,
@@ -51,11 +52,11 @@ class FakeDataset(NamedTuple):
         return 10
 
 
-def config(algo: str, seed: int) -> dict:
+def config(algo: str, seed: int, env: str = "reacher") -> dict:
     """The keys of the recipe's resolved config.yaml that the report reads."""
     return {
         "seed": seed,
-        "env": {"name": "reacher", "backup_entropy": True},
+        "env": {"name": env, "backup_entropy": True},
         "algo": {"name": algo, "lr": 3e-4},
         "dataset": {"kind": "project", "level": LEVEL},
         "finetune": {"data": "online"},
@@ -63,7 +64,7 @@ def config(algo: str, seed: int) -> dict:
     }
 
 
-def summary(algo: str, seed: int, offline: float | None, curve: list[float]) -> dict:
+def summary(algo: str, seed: int, offline: float | None, curve: list[float], env: str = "reacher") -> dict:
     """A summary.json written by the recipe's own :func:`run_summary`."""
     progress = Progress(
         phase="done",
@@ -76,16 +77,18 @@ def summary(algo: str, seed: int, offline: float | None, curve: list[float]) -> 
         online_evals=[[step, {"return": value, "return_std": 0.0}] for step, value in zip(STEPS, curve)],
     )
     dataset = FakeDataset(f"esr/reacher-top_left/{LEVEL}-v0", "minari")
-    return run_summary(config(algo, seed), get_task_pair("reacher"), dataset, progress)
+    return run_summary(config(algo, seed, env), get_task_pair(env), dataset, progress)
 
 
-def write_job(sweep: Path, algo: str, seed: int, *, result: dict | None = None, lock_pid: int | None = None) -> Path:
+def write_job(
+    sweep: Path, algo: str, seed: int, *, result: dict | None = None, lock_pid: int | None = None, env: str = "reacher"
+) -> Path:
     """A grid point's folder (``hydra.job.override_dirname``) as the recipe writes it: config.yaml,
     overrides.yaml, summary.json once finished, a ``.lock`` holding a pid."""
-    job = sweep / f"algo={algo},env=reacher,seed={seed}"
+    job = sweep / f"algo={algo},env={env},seed={seed}"
     job.mkdir(parents=True)
-    (job / "overrides.yaml").write_text(yaml.safe_dump(["env=reacher", f"algo={algo}", f"seed={seed}"]))
-    (job / "config.yaml").write_text(yaml.safe_dump(config(algo, seed)))
+    (job / "overrides.yaml").write_text(yaml.safe_dump([f"env={env}", f"algo={algo}", f"seed={seed}"]))
+    (job / "config.yaml").write_text(yaml.safe_dump(config(algo, seed, env)))
     if result is not None:
         (job / "summary.json").write_text(json.dumps(result))
     if lock_pid is not None:
@@ -286,3 +289,37 @@ def test_the_pairwise_improvement_equals_rliables(runs_x, runs_y, tasks):
     assert pairwise_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y), abs=1e-12)
     assert pairwise_improvement(x, x) == pytest.approx(0.5)
     assert pairwise_improvement(x + 10, y) == 1.0
+
+
+def test_two_pairs_are_pooled_into_one_probability_of_improvement_and_one_curve(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher,reacher_tl_tr", "algo=esr,sac,iql", "seed=0,1"])
+    curves = {  # (algo, env) -> the two seeds' curves at STEPS
+        ("esr", "reacher"): [[1.0, 10.0], [3.0, 20.0]],
+        ("esr", "reacher_tl_tr"): [[5.0, 30.0], [7.0, 2.0]],
+        ("sac", "reacher"): [[0.0, 15.0], [2.0, 5.0]],
+        ("sac", "reacher_tl_tr"): [[4.0, 1.0], [6.0, 3.0]],
+        ("iql", "reacher"): [[0.0, 0.0], [0.0, 0.0]],  # iql has not run reacher_tl_tr: left out of the pooled curve
+    }
+    for (algo, env), runs in curves.items():
+        for seed, curve in enumerate(runs):
+            write_job(sweep, algo, seed, env=env, result=summary(algo, seed, None, curve, env=env))
+    text, data = write_sweep_report(scan_sweep(sweep), tmp_path / "out", reps=REPS)
+
+    # final scores: reacher esr (10, 20) vs sac (15, 5): 3 of 4 pairs; tl_tr esr (30, 2) vs sac (1, 3): 3 of 4
+    pooled = {(i["x"], i["y"]): i for i in data["probability_of_improvement"] if i["cell"] == ALL_SHARED}
+    assert pooled[("esr", "sac")]["probability"] == pytest.approx((3 / 4 + 3 / 4) / 2)
+    assert pooled[("esr", "sac")]["tasks"] == 2 and ("esr", "iql") not in pooled  # iql shares one pair only
+    # areas: esr reacher (5.5, 11.5) vs sac (7.5, 3.5): 3 of 4; tl_tr esr (17.5, 4.5) vs sac (2.5, 4.5): 3 and a tie
+    area = {(i["x"], i["y"]): i for i in data["probability_of_improvement_area"] if i["cell"] == ALL_SHARED}
+    assert area[("esr", "sac")]["probability"] == pytest.approx((3 / 4 + 3.5 / 4) / 2)
+
+    curve = data["curves"][ALL_SHARED]
+    assert curve["steps"] == list(STEPS) and set(curve["methods"]) == {"esr", "sac"}
+    # IQM of the 4 (pair, seed) values at each step = the mean of the middle two
+    assert curve["methods"]["esr"]["iqm"] == pytest.approx([(3.0 + 5.0) / 2, (10.0 + 20.0) / 2])
+    assert curve["methods"]["sac"]["iqm"] == pytest.approx([(2.0 + 4.0) / 2, (3.0 + 5.0) / 2])
+    assert curve["methods"]["esr"]["tasks"] == 2 and curve["methods"]["esr"]["seeds"] == 2
+    assert (tmp_path / "out" / curve["png"]).read_bytes()[:4] == b"\x89PNG"
+    assert f"]({curve['png']})" in text and "all shared: iql left out" in text

@@ -542,6 +542,33 @@ def _curves(rows: Sequence[dict], cell: str) -> tuple[np.ndarray, dict[str, np.n
     return np.asarray(common), {m: np.asarray(c)[:, None, :] for m, c in curves.items()}, notes
 
 
+def _pooled_curves(rows: Sequence[dict], cells: Sequence[str]) -> tuple[np.ndarray, dict[str, np.ndarray], list[str]]:
+    """``(steps [k], {method: [seeds, cells, k]}, notes)``: every cell's curves side by side, for
+    the methods that ran every cell with the same number of seeds, on the steps all their runs share."""
+    seeds: dict[str, dict[str, int]] = {}
+    for row in rows:
+        seeds.setdefault(row["method"], {}).setdefault(row["cell"], 0)
+        seeds[row["method"]][row["cell"]] += 1
+    kept = [m for m, per_cell in seeds.items() if set(per_cell) == set(cells) and len(set(per_cell.values())) == 1]
+    notes = [
+        f"{ALL_SHARED}: {m} left out (it has not run every pair and level with the same number of seeds)"
+        for m in seeds
+        if m not in kept
+    ]
+    rows = [row for row in rows if row["method"] in kept]
+    if not rows:
+        return np.asarray([]), {}, notes
+    common = sorted(set.intersection(*(set(row["curve_steps"]) for row in rows)))
+    curves = {}
+    for method in kept:
+        per_cell = []
+        for cell in cells:
+            runs = sorted((r for r in rows if r["method"] == method and r["cell"] == cell), key=lambda r: r["seed"])
+            per_cell.append([[dict(zip(r["curve_steps"], r["curve"]))[step] for step in common] for r in runs])
+        curves[method] = np.asarray(per_cell).transpose(1, 0, 2)  # [cells, seeds, k] -> [seeds, cells, k]
+    return np.asarray(common), curves, notes
+
+
 # ------------------------------------------------------------------ writing
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
@@ -685,6 +712,28 @@ def write_sweep_report(
                     for m, agg in aggregate_curves(curves, **kwargs).items()
                 },
             }
+        if len(final["envs"]) > 1:
+            steps, curves, pooled_notes = _pooled_curves(rows, final["envs"])
+            notes += pooled_notes
+            if curves and len(steps):
+                png = out / "curves" / f"{_slug(ALL_SHARED)}.png"
+                plot_aggregate_curves(
+                    curves,
+                    steps,
+                    png,
+                    title="all pairs and levels: IQM over every (pair, seed) run",
+                    ylabel="IQM evaluation score",
+                    **kwargs,
+                )
+                figures.append(png.relative_to(out).as_posix())
+                data["curves"][ALL_SHARED] = {
+                    "png": figures[-1],
+                    "steps": steps.tolist(),
+                    "methods": {
+                        m: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds, "tasks": agg.tasks}
+                        for m, agg in aggregate_curves(curves, **kwargs).items()
+                    },
+                }
         for stale in sorted((out / "curves").glob("*.png")):  # a cell of an earlier report, gone from this one
             if stale.relative_to(out).as_posix() not in figures:
                 stale.unlink()
@@ -717,6 +766,14 @@ def write_sweep_report(
             "## Online learning curves",
             "",
             *[f"![{name}]({name})" for name in figures],
+            *(
+                [
+                    f"`{data['curves'][ALL_SHARED]['png']}` pools the pairs and levels: at each evaluation step, "
+                    "the IQM over every (pair, seed) run of the methods that ran all of them with the same seeds."
+                ]
+                if ALL_SHARED in data["curves"]
+                else []
+            ),
             *[f"- {note}." for note in notes],
             "",
             "## Finished runs",

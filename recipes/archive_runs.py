@@ -2,7 +2,7 @@
 
     python recipes/archive_runs.py multirun/reward_gap benchmarks/results/reward_gap            # after runs finish
     python recipes/archive_runs.py --restore benchmarks/results/reward_gap multirun/reward_gap  # on a new machine
-    python recipes/archive_runs.py --restore benchmarks/results/exploration_screen multirun/exploration_compare \
+    python recipes/archive_runs.py --restore benchmarks/results/reward_gap multirun/my_grid \
         --only algo=esr                                # another grid's points that this one already ran
 
 The first copies each finished run's summary, configs, CSV metrics and plot (no checkpoints)

@@ -95,14 +95,16 @@ def resolved(experiment: str, *overrides: str) -> dict:
 
 
 @pytest.mark.parametrize("env", ["reacher", "reacher_br_tr"])
-def test_the_comparison_counts_the_screens_esr_runs_and_nothing_else(env):
-    # a screen run restored into the comparison's folder is "already finished" there: same settings
-    point = [f"env={env}", "algo=esr", "seed=2"]
-    screen, comparison = resolved("exploration_screen", *point), resolved("exploration_compare", *point)
-    assert config_differences(screen, comparison, ignore=RESUMABLE_CHANGES) == []
+def test_the_comparison_runs_the_screens_settings_on_seeds_the_screen_never_used(env):
+    screen = resolved("exploration_screen", f"env={env}", "algo=esr", "seed=2")
+    comparison = resolved("exploration_compare", f"env={env}", "algo=esr", "seed=3")
+    assert config_differences(screen, comparison, ignore=RESUMABLE_CHANGES) == ["seed: 2 -> 3"]
     assert screen["experiment_name"] != comparison["experiment_name"]
-    other_seed = resolved("exploration_compare", f"env={env}", "algo=esr", "seed=3")
-    assert config_differences(screen, other_seed, ignore=RESUMABLE_CHANGES) == ["seed: 2 -> 3"]
+    seeds = {
+        name: [int(o.value()) for axis in grid_axes(name) if axis[0].key_or_group == "seed" for o in axis]
+        for name in ("exploration_screen", "exploration_compare")
+    }
+    assert seeds == {"exploration_screen": [0, 1, 2], "exploration_compare": [3, 4, 5, 6, 7]}
 
 
 def test_slurm_launcher_composes_with_overridable_resources():

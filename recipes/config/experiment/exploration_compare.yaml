@@ -2,9 +2,9 @@
 # The exploration comparison (docs/method.md section 2.9) on the five reacher corner pairs, small scale,
 # with the screen's settings: ESR-O2O (the paper's method) against the authors' variant, RLPD and SAC
 # from scratch x 5 seeds; the option the screen chooses joins the algo axis as algo=esr_plus.
-# Its esr points equal the screen's (tests/recipes/test_grids.py), so their finished runs count here:
-#   python recipes/archive_runs.py --restore benchmarks/results/exploration_screen \
-#       multirun/exploration_compare --only algo=esr
+# Seeds 3-7: none of them is one of the screen's (0-2), so the chosen setting is judged on runs that
+# played no part in choosing it (on seeds 0-2 it would repeat the very runs that won the screen). Every
+# other setting equals the screen's (tests/recipes/test_grids.py).
 #   python recipes/esr_o2o.py -m experiment=exploration_compare [hydra/launcher=local|slurm]
 # Report: python recipes/report.py multirun/exploration_compare
 defaults:
@@ -22,6 +22,6 @@ eval:
 hydra:
   sweeper:
     params:  # seed by seed, and in each the esr runs (which pre-train for the others) first
-      seed: range(5)
+      seed: range(3,8)
       algo: esr,esr_author,rlpd,sac
       env: reacher,reacher_tl_tr,reacher_bl_br,reacher_tr_tl,reacher_br_tr

@@ -412,7 +412,7 @@ def test_successor_features_converge_to_the_closed_form_of_a_small_mdp():
             for group in optimizer.param_groups:
                 group["lr"] /= 4
         optimizer.zero_grad()
-        loss(sample_batch())["loss_sr"].backward()
+        loss.sr_loss(sample_batch())[0].backward()  # L_sr alone: the Q heads and actor play no part
         optimizer.step()
         updater.step()
 

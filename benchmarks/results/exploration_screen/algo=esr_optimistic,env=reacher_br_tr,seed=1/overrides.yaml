@@ -1,0 +1,4 @@
+- seed=1
+- algo=esr_optimistic
+- env=reacher_br_tr
+- experiment=exploration_screen

@@ -7,7 +7,7 @@ from torchrl_esr.report.aggregate import (
     aggregate_curves,
     few_seeds_note,
 )
-from torchrl_esr.report.aggregate_plot import plot_aggregate_curves
+from torchrl_esr.report.aggregate_plot import plot_aggregate_curves, plot_curve_aggregates
 from torchrl_esr.report.learning_curve import (
     OFFLINE_EVAL_KEY,
     ONLINE_EVAL_KEY,
@@ -28,6 +28,7 @@ __all__ = [
     "format_score_table",
     "metric_tables",
     "plot_aggregate_curves",
+    "plot_curve_aggregates",
     "plot_learning_curve",
     "read_scalars",
     "score_summary",

@@ -10,9 +10,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter
 
-from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS, aggregate_curves
+from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS, CurveAggregate, aggregate_curves
 
-__all__ = ["plot_aggregate_curves"]
+__all__ = ["plot_aggregate_curves", "plot_curve_aggregates"]
 
 
 def plot_aggregate_curves(
@@ -53,7 +53,24 @@ def plot_aggregate_curves(
                 f"{len(steps)} entries; the last axis of every curve must match steps"
             )
     aggregates = aggregate_curves(curves, reps=reps, confidence=confidence, seed=seed)
+    return plot_curve_aggregates(
+        aggregates, steps, out_png, title=title, xlabel=xlabel, ylabel=ylabel, confidence=confidence
+    )
 
+
+def plot_curve_aggregates(
+    aggregates: Mapping[str, CurveAggregate],
+    steps: np.ndarray,
+    out_png: str | os.PathLike,
+    *,
+    title: str | None = None,
+    xlabel: str = "online environment steps",
+    ylabel: str = "IQM evaluation return",
+    confidence: float = DEFAULT_CONFIDENCE,
+) -> Figure:
+    """:func:`plot_aggregate_curves` of aggregates already computed (:func:`aggregate_curves`), for a
+    caller that also keeps their numbers; ``confidence`` only labels the bands."""
+    steps = np.asarray(steps, dtype=np.float64)
     fig = Figure(figsize=(6.5, 4.0))
     ax = fig.subplots()
     for algo, agg in aggregates.items():

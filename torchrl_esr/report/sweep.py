@@ -41,6 +41,7 @@ import itertools
 import json
 import os
 import re
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,7 +56,7 @@ from torchrl_esr.report.aggregate import (
     _seeded_numpy_global_rng,
     aggregate_curves,
 )
-from torchrl_esr.report.aggregate_plot import plot_aggregate_curves
+from torchrl_esr.report.aggregate_plot import plot_curve_aggregates
 from torchrl_esr.report.table import format_score_table, score_summary
 
 __all__ = [
@@ -537,22 +538,25 @@ def _curves(rows: Sequence[dict], cell: str) -> tuple[np.ndarray, dict[str, np.n
         notes.append(f"{cell}: runs were evaluated at different steps; the curves keep the {len(common)} shared ones")
     curves: dict[str, list] = {}
     for row in rows:
-        lookup = dict(zip(row["curve_steps"], row["curve"]))
-        curves.setdefault(row["method"], []).append([lookup[step] for step in common])
+        curves.setdefault(row["method"], []).append(_values_at(row, common))
     return np.asarray(common), {m: np.asarray(c)[:, None, :] for m, c in curves.items()}, notes
+
+
+def _values_at(row: dict, steps: Sequence[int]) -> list[float]:
+    """A run's evaluation scores at ``steps`` (a subset of its own evaluation steps)."""
+    lookup = dict(zip(row["curve_steps"], row["curve"]))
+    return [lookup[step] for step in steps]
 
 
 def _pooled_curves(rows: Sequence[dict], cells: Sequence[str]) -> tuple[np.ndarray, dict[str, np.ndarray], list[str]]:
     """``(steps [k], {method: [seeds, cells, k]}, notes)``: every cell's curves side by side, for
     the methods that ran every cell with the same number of seeds, on the steps all their runs share."""
-    seeds: dict[str, dict[str, int]] = {}
-    for row in rows:
-        seeds.setdefault(row["method"], {}).setdefault(row["cell"], 0)
-        seeds[row["method"]][row["cell"]] += 1
-    kept = [m for m, per_cell in seeds.items() if set(per_cell) == set(cells) and len(set(per_cell.values())) == 1]
+    runs = Counter((row["method"], row["cell"]) for row in rows)
+    methods = list(dict.fromkeys(row["method"] for row in rows))
+    kept = [m for m in methods if len({runs[m, cell] for cell in cells}) == 1 and runs[m, cells[0]] > 0]
     notes = [
         f"{ALL_SHARED}: {m} left out (it has not run every pair and level with the same number of seeds)"
-        for m in seeds
+        for m in methods
         if m not in kept
     ]
     rows = [row for row in rows if row["method"] in kept]
@@ -563,13 +567,31 @@ def _pooled_curves(rows: Sequence[dict], cells: Sequence[str]) -> tuple[np.ndarr
     for method in kept:
         per_cell = []
         for cell in cells:
-            runs = sorted((r for r in rows if r["method"] == method and r["cell"] == cell), key=lambda r: r["seed"])
-            per_cell.append([[dict(zip(r["curve_steps"], r["curve"]))[step] for step in common] for r in runs])
+            mine = sorted((r for r in rows if r["method"] == method and r["cell"] == cell), key=lambda r: r["seed"])
+            per_cell.append([_values_at(r, common) for r in mine])
         curves[method] = np.asarray(per_cell).transpose(1, 0, 2)  # [cells, seeds, k] -> [seeds, cells, k]
     return np.asarray(common), curves, notes
 
 
 # ------------------------------------------------------------------ writing
+def _curve_figure(
+    curves: Mapping[str, np.ndarray], steps: np.ndarray, png: Path, out: Path, title: str, **kwargs
+) -> dict:
+    """Bootstrap the IQM curves once, plot them to ``png`` and return their ``report.json`` entry."""
+    aggregates = aggregate_curves(curves, **kwargs)
+    plot_curve_aggregates(
+        aggregates, steps, png, title=title, ylabel="IQM evaluation score", confidence=kwargs["confidence"]
+    )
+    return {
+        "png": png.relative_to(out).as_posix(),
+        "steps": steps.tolist(),
+        "methods": {
+            m: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds, "tasks": agg.tasks}
+            for m, agg in aggregates.items()
+        },
+    }
+
+
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
@@ -700,40 +722,18 @@ def write_sweep_report(
                 notes.append(f"{cell}: the runs share no evaluation step; no curve")
                 continue
             png = out / "curves" / f"{_slug(cell.replace(' · ', '__'))}.png"
-            plot_aggregate_curves(
-                curves, steps, png, title=f"{cell}: online fine-tuning on M_j", ylabel="IQM evaluation score", **kwargs
+            data["curves"][cell] = _curve_figure(
+                curves, steps, png, out, f"{cell}: online fine-tuning on M_j", **kwargs
             )
-            figures.append(png.relative_to(out).as_posix())
-            data["curves"][cell] = {
-                "png": figures[-1],
-                "steps": steps.tolist(),
-                "methods": {
-                    m: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds}
-                    for m, agg in aggregate_curves(curves, **kwargs).items()
-                },
-            }
+            figures.append(data["curves"][cell]["png"])
         if len(final["envs"]) > 1:
             steps, curves, pooled_notes = _pooled_curves(rows, final["envs"])
             notes += pooled_notes
             if curves and len(steps):
                 png = out / "curves" / f"{_slug(ALL_SHARED)}.png"
-                plot_aggregate_curves(
-                    curves,
-                    steps,
-                    png,
-                    title="all pairs and levels: IQM over every (pair, seed) run",
-                    ylabel="IQM evaluation score",
-                    **kwargs,
-                )
-                figures.append(png.relative_to(out).as_posix())
-                data["curves"][ALL_SHARED] = {
-                    "png": figures[-1],
-                    "steps": steps.tolist(),
-                    "methods": {
-                        m: {"iqm": agg.iqm.tolist(), "ci": agg.ci.tolist(), "seeds": agg.seeds, "tasks": agg.tasks}
-                        for m, agg in aggregate_curves(curves, **kwargs).items()
-                    },
-                }
+                title = "all pairs and levels: IQM over every (pair, seed) run"
+                data["curves"][ALL_SHARED] = _curve_figure(curves, steps, png, out, title, **kwargs)
+                figures.append(data["curves"][ALL_SHARED]["png"])
         for stale in sorted((out / "curves").glob("*.png")):  # a cell of an earlier report, gone from this one
             if stale.relative_to(out).as_posix() not in figures:
                 stale.unlink()

@@ -1,0 +1,4 @@
+- seed=2
+- algo=esr_optimistic
+- env=reacher_br_tr
+- experiment=exploration_screen

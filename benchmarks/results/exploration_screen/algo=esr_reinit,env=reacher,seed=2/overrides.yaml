@@ -1,0 +1,4 @@
+- seed=2
+- algo=esr_reinit
+- env=reacher
+- experiment=exploration_screen

@@ -4,6 +4,7 @@ import itertools
 import json
 import multiprocessing
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -23,6 +24,7 @@ from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
+from torchrl_esr.train.shared_pretraining import pretraining_key
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"
@@ -105,6 +107,25 @@ def test_the_comparison_runs_the_screens_settings_on_seeds_the_screen_never_used
         for name in ("exploration_screen", "exploration_compare")
     }
     assert seeds == {"exploration_screen": [0, 1, 2], "exploration_compare": [3, 4, 5, 6, 7]}
+
+
+def test_esr_plus_is_the_option_the_screen_adopted_under_its_own_name():
+    chosen = yaml.safe_load((CONFIG_DIR / "algo" / "esr_plus.yaml").read_text())["defaults"][0]
+    selection = (REPO / "benchmarks" / "results" / "exploration_screen" / "report" / "selection.md").read_text()
+    assert re.search(rf"\*\*{chosen}\*\* has the highest area IQM.*: adopted\.", selection)
+    plus, option = (
+        resolved("exploration_screen", "env=reacher", f"algo={name}")["algo"] for name in ("esr_plus", chosen)
+    )
+    assert (plus.pop("name"), option.pop("name")) == ("esr_plus", chosen)
+    assert plus == option
+
+
+@pytest.mark.parametrize("experiment", ["exploration_compare", "claim"])
+def test_esr_plus_runs_right_after_esr_whose_pre_training_it_shares(experiment):
+    algos = [o.value() for axis in grid_axes(experiment) if axis[0].key_or_group == "algo" for o in axis]
+    assert algos[algos.index("esr") + 1] == "esr_plus"
+    esr, plus = (resolved(experiment, f"algo={name}", "seed=3") for name in ("esr", "esr_plus"))
+    assert pretraining_key(esr, threads=1) == pretraining_key(plus, threads=1)
 
 
 def test_slurm_launcher_composes_with_overridable_resources():

@@ -3,8 +3,8 @@
 # claim pilot's rule before any ESR run (SAC from scratch made the most progress there:
 # benchmarks/results/claim_pilot/), on a medium-replay dataset of M_i from 100k TD3 frames.
 # ESR-O2O (the paper's method) and the authors' variant against IQL, PEX, RLPD and SAC from scratch
-# x 5 seeds; the exploration option the screen chooses joins the algo axis as algo=esr_plus, after
-# esr, whose pre-training it fine-tunes.
+# x 5 seeds, with the exploration option the exploration screen adopted (esr_reinit) as algo=esr_plus,
+# after esr, whose pre-training it fine-tunes.
 # The dataset: collected by the first job that needs it, or beforehand (the grid reads the same id):
 #   python recipes/collect_dataset.py env=walker_run_jump level=medium-replay frames=100000 \
 #       namespace=esr-medium dmc.td3.hidden=256 dmc.td3.batch_size=256 dmc.td3.init_random_frames=10000 \
@@ -24,5 +24,5 @@ hydra:
   sweeper:
     params:  # seed by seed, and in each esr first (it pre-trains for the options that fine-tune it)
       seed: range(5)
-      algo: esr,esr_author,iql,pex,rlpd,sac
+      algo: esr,esr_plus,esr_author,iql,pex,rlpd,sac
       env: walker_run_jump

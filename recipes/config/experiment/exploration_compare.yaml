@@ -1,7 +1,8 @@
 # @package _global_
 # The exploration comparison (docs/method.md section 2.9) on the five reacher corner pairs, small scale,
 # with the screen's settings: ESR-O2O (the paper's method) against the authors' variant, RLPD and SAC
-# from scratch x 5 seeds; the option the screen chooses joins the algo axis as algo=esr_plus.
+# from scratch x 5 seeds, and the option the screen adopted (esr_reinit) as algo=esr_plus, after esr,
+# whose pre-training it fine-tunes.
 # Seeds 3-7: none of them is one of the screen's (0-2), so the chosen setting is judged on runs that
 # played no part in choosing it (on seeds 0-2 it would repeat the very runs that won the screen). Every
 # other setting equals the screen's (tests/recipes/test_grids.py).
@@ -23,5 +24,5 @@ hydra:
   sweeper:
     params:  # seed by seed, and in each the esr runs (which pre-train for the others) first
       seed: range(3,8)
-      algo: esr,esr_author,rlpd,sac
+      algo: esr,esr_plus,esr_author,rlpd,sac
       env: reacher,reacher_tl_tr,reacher_bl_br,reacher_tr_tl,reacher_br_tr

@@ -1,0 +1,4 @@
+- seed=2
+- algo=esr_reinit
+- env=reacher_tl_tr
+- experiment=exploration_screen

@@ -1,0 +1,4 @@
+- seed=3
+- algo=esr
+- env=reacher
+- experiment=exploration_compare

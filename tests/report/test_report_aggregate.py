@@ -73,6 +73,23 @@ def test_as_dict_is_json_ready():
     assert isinstance(result["iqm_ci"], list) and len(result["iqm_ci"]) == 2
 
 
+@pytest.mark.parametrize("seeds", [1, 2, 3, 4, 5, 7, 15])
+@pytest.mark.parametrize("tasks", [1, 2, 5])
+def test_iqm_is_rliables_to_the_last_bit(seeds, tasks):
+    import scipy.stats
+
+    from torchrl_esr.report.aggregate import _interquartile_mean
+
+    rng = np.random.default_rng(seeds * 10 + tasks)
+    scores = rng.normal(500.0, 300.0, size=(seeds, tasks))  # [seeds, tasks]
+    scores[0, 0] = scores[-1, -1]  # a tie
+    assert _interquartile_mean(scores.ravel(), axis=0) == metrics.aggregate_iqm(scores)
+    curves = rng.normal(size=(seeds * tasks, 9))  # [runs, steps]
+    assert np.array_equal(_interquartile_mean(curves, axis=0), scipy.stats.trim_mean(curves, 0.25, axis=0))
+    integers = rng.integers(0, 1000, size=(seeds, tasks))
+    assert _interquartile_mean(integers.ravel(), axis=0) == metrics.aggregate_iqm(integers)
+
+
 def test_curve_iqm_matches_rliable_step_by_step():
     curves = np.random.default_rng(3).normal(size=(5, 2, 7))  # [seeds, tasks, steps]
     result = aggregate_curves({"a": curves}, reps=REPS)["a"]

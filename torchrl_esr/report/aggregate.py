@@ -1,7 +1,10 @@
 """Aggregate scores over seeds and tasks with rliable: IQM, mean and bootstrap CIs.
 
 The interquartile mean (IQM) is rliable's ``aggregate_iqm``: ``scipy.stats.trim_mean`` with
-``proportiontocut=0.25`` over all ``seeds x tasks`` values pooled. Confidence intervals are
+``proportiontocut=0.25`` over all ``seeds x tasks`` values pooled. :func:`_interquartile_mean`
+computes it with the same ``np.partition`` and mean as scipy, so the numbers are bit-identical,
+without the per-call overhead of scipy's array-API dispatch, which the bootstrap pays once per
+replication and which was most of a sweep report's time. Confidence intervals are
 rliable's stratified bootstrap (``library.get_interval_estimates``, percentile method):
 seeds are resampled with replacement within each task.
 
@@ -150,10 +153,24 @@ def _check_confidence(confidence: float, reps: int) -> None:
         raise ValueError(f"reps (bootstrap replications) must be >= 1; got {reps}")
 
 
+def _interquartile_mean(values: np.ndarray, axis: int) -> np.ndarray:
+    """``scipy.stats.trim_mean(values, 0.25, axis)`` for a numpy array, bit for bit.
+
+    The same steps as scipy's: partition at the two cut points, then the mean of the middle
+    slice (``floor(N / 4)`` values cut from each end of the ``N`` along ``axis``).
+    """
+    values = np.asarray(values, dtype=np.result_type(values, np.float64))
+    count = values.shape[axis]
+    cut = int(0.25 * count)
+    middle = [slice(None)] * values.ndim
+    middle[axis] = slice(cut, count - cut)
+    return np.partition(values, (cut, count - cut - 1), axis)[tuple(middle)].mean(axis)
+
+
 def _iqm_and_mean(scores: np.ndarray) -> np.ndarray:
-    """``[iqm, mean]`` of ``[seeds, tasks]`` scores."""
+    """``[iqm, mean]`` of ``[seeds, tasks]`` scores (rliable's ``aggregate_iqm`` and ``aggregate_mean``)."""
     _, metrics = _rliable()
-    return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores)])
+    return np.array([_interquartile_mean(scores.ravel(), axis=0), metrics.aggregate_mean(scores)])
 
 
 def aggregate(
@@ -206,10 +223,8 @@ def _iqm_per_step(curves: np.ndarray) -> np.ndarray:
     Equal to ``metrics.aggregate_iqm(curves[..., t])`` for each ``t`` (same trimmed mean of the
     pooled seeds x tasks values), in one call instead of one per step.
     """
-    import scipy.stats  # rliable's dependency; imported late with it
-
     pooled = curves.reshape(-1, curves.shape[-1])  # [seeds * tasks, steps]
-    return scipy.stats.trim_mean(pooled, proportiontocut=0.25, axis=0)  # [steps]
+    return _interquartile_mean(pooled, axis=0)  # [steps]
 
 
 def aggregate_curves(

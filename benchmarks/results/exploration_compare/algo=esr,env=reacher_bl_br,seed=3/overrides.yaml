@@ -1,0 +1,4 @@
+- seed=3
+- algo=esr
+- env=reacher_bl_br
+- experiment=exploration_compare

@@ -1,6 +1,6 @@
 # A dataset this project collects (recipes/collect_dataset.py): Minari id esr/<family>-<task>/<level>-v0.
 kind: project
-namespace: esr           # Minari namespace of project datasets; each scale sets its own (esr-demo, esr-small, esr)
+namespace: esr           # Minari namespace of project datasets; each scale sets its own (esr-demo, esr-small, esr-medium, esr)
 level: medium-replay     # DMC: medium | medium-replay | expert | replay; Meta-World has one level, scripted
 source: null             # null: the project id above; else a Minari id, a UTDS folder or a D4RL .hdf5
 root: null               # Minari datasets folder; null = $MINARI_DATASETS_PATH (or ~/.minari/datasets)

@@ -15,6 +15,7 @@ import pytest
 import yaml
 from hydra import compose, initialize_config_dir
 from hydra._internal.config_loader_impl import get_overrides_dirname  # how Hydra names a job's folder
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper  # how Hydra orders a grid's points
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override
 from omegaconf import OmegaConf
@@ -126,6 +127,23 @@ def test_esr_plus_runs_right_after_esr_whose_pre_training_it_shares(experiment):
     assert algos[algos.index("esr") + 1] == "esr_plus"
     esr, plus = (resolved(experiment, f"algo={name}", "seed=3") for name in ("esr", "esr_plus"))
     assert pretraining_key(esr, threads=1) == pretraining_key(plus, threads=1)
+
+
+def test_an_axis_narrowed_on_the_command_line_runs_a_subset_of_the_grid_in_its_order():
+    # docs/grids.md, "Some rows first": `-m experiment=exploration_compare algo=esr,esr_plus,rlpd,sac`
+    # replaces the config's algo axis where it stands (seed by seed), so its points are the full
+    # grid's points without esr_author, in the full grid's order, with the full grid's folders.
+    params = yaml.safe_load((CONFIG_DIR / "experiment" / "exploration_compare.yaml").read_text())["hydra"]["sweeper"]
+    parser = OverridesParser.create()
+
+    def points(*command_line: str) -> list[list[str]]:
+        overrides = parser.parse_overrides([*(f"{k}={v}" for k, v in params["params"].items()), *command_line])
+        return BasicSweeper.split_arguments(overrides, max_batch_size=None)[0]
+
+    full, narrowed = points(), points("algo=esr,esr_plus,rlpd,sac")
+    assert narrowed == [point for point in full if "algo=esr_author" not in point]
+    assert len(full) == 125 and len(narrowed) == 100
+    assert narrowed[0][0] == narrowed[19][0] == "seed=3" and narrowed[20][0] == "seed=4"
 
 
 def test_slurm_launcher_composes_with_overridable_resources():

@@ -1,0 +1,4 @@
+- seed=3
+- algo=esr
+- env=reacher_br_tr
+- experiment=exploration_compare

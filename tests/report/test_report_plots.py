@@ -66,7 +66,7 @@ def test_aggregate_curves_draw_one_iqm_line_and_band_per_algo(tmp_path):
     (ax,) = fig.axes
     expected = aggregate_curves(curves, reps=200, seed=4)
     lines = ax.get_lines()
-    assert [line.get_label() for line in lines] == ["esr (5 seeds)", "sac (3 seeds)"]
+    assert [line.get_label() for line in lines] == ["esr (5 seeds x 2 tasks)", "sac (3 seeds x 2 tasks)"]
     for line, algo in zip(lines, curves):
         np.testing.assert_array_equal(line.get_xdata(), steps)
         np.testing.assert_allclose(line.get_ydata(), expected[algo].iqm)

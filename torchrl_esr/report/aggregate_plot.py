@@ -38,7 +38,8 @@ def plot_aggregate_curves(
         reps, confidence, seed: bootstrap settings, see :func:`aggregate_curves`.
 
     Returns:
-        The figure: one axis, one line per algorithm (labelled ``"algo (n seeds)"``) and one
+        The figure: one axis, one line per algorithm (labelled ``"algo (n seeds)"``, or
+        ``"algo (n seeds x m tasks)"`` when pooled over tasks) and one
         shaded band per algorithm, in the order of ``curves``.
     """
     if not curves:
@@ -58,6 +59,12 @@ def plot_aggregate_curves(
     )
 
 
+def _runs_label(agg: CurveAggregate) -> str:
+    """``"5 seeds"``, or ``"3 seeds x 5 tasks"`` for a curve pooled over tasks."""
+    seeds = f"{agg.seeds} seed" + ("s" if agg.seeds != 1 else "")
+    return seeds if agg.tasks == 1 else f"{seeds} x {agg.tasks} tasks"
+
+
 def plot_curve_aggregates(
     aggregates: Mapping[str, CurveAggregate],
     steps: np.ndarray,
@@ -74,8 +81,7 @@ def plot_curve_aggregates(
     fig = Figure(figsize=(6.5, 4.0))
     ax = fig.subplots()
     for algo, agg in aggregates.items():
-        seeds = f"{agg.seeds} seed" + ("s" if agg.seeds != 1 else "")
-        (line,) = ax.plot(steps, agg.iqm, label=f"{algo} ({seeds})")
+        (line,) = ax.plot(steps, agg.iqm, label=f"{algo} ({_runs_label(agg)})")
         ax.fill_between(steps, agg.ci[0], agg.ci[1], color=line.get_color(), alpha=0.2, linewidth=0)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)

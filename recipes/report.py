@@ -18,6 +18,11 @@ sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/repor
 - with ``--select-against METHOD``, ``selection.md``: the pre-registered choice among the other
   methods against METHOD (:mod:`torchrl_esr.report.selection`), also printed.
 
+With ``--status`` it writes nothing and prints, in seconds even for a large sweep, each method's
+grid points by status and about how long the rest will take (:mod:`torchrl_esr.report.status`):
+
+    python recipes/report.py multirun/exploration_compare --status
+
 Exit status: 0, or with ``--strict`` 1 when some grid point has not finished.
 See :mod:`torchrl_esr.report.sweep` for what counts as missing, running and failed.
 """
@@ -29,9 +34,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import yaml
+
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
 from torchrl_esr.report.selection import select_variant
-from torchrl_esr.report.sweep import scan_sweep, write_sweep_report
+from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
+from torchrl_esr.report.sweep import MULTIRUN_FILE, scan_sweep, write_sweep_report
 from torchrl_esr.third_party import quiet_console
 
 
@@ -47,6 +55,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--strict", action="store_true", help="exit 1 when some grid point has not finished")
     parser.add_argument("--quiet", action="store_true", help="do not print the report")
     parser.add_argument(
+        "--status", action="store_true", help="print how far the grid has got and the time left; write nothing"
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=None, help="with --status: jobs at once; default: the sweep's launcher's"
+    )
+    parser.add_argument(
         "--select-against",
         metavar="METHOD",
         default=None,
@@ -55,12 +69,25 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def print_status(sweep, jobs: int | None) -> int:
+    if jobs is None:
+        multirun = sweep.path / MULTIRUN_FILE
+        jobs = launcher_jobs(yaml.safe_load(multirun.read_text()) if multirun.is_file() else None)
+    if jobs < 1:
+        print(f"--jobs {jobs}: give the number of runs at once, 1 or more.", file=sys.stderr)
+        return 2
+    print(format_progress(grid_progress(sweep), jobs))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     quiet_console()
     args = parse_args(argv)
     out = args.out if args.out is not None else args.sweep_dir / "report"
     sweep = scan_sweep(args.sweep_dir, skip=out)
+    if args.status:
+        return print_status(sweep, args.jobs)
     methods = sorted({record.point.method for record in sweep.records})
     if args.select_against is not None and args.select_against not in methods:
         print(

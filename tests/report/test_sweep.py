@@ -17,6 +17,7 @@ import yaml
 import torchrl_esr.report.sweep as sweep_module
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
+from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
 from torchrl_esr.report.sweep import (
     ALL_SHARED,
     ERROR_NAME,
@@ -323,3 +324,67 @@ def test_two_pairs_are_pooled_into_one_probability_of_improvement_and_one_curve(
     assert curve["methods"]["esr"]["tasks"] == 2 and curve["methods"]["esr"]["seeds"] == 2
     assert (tmp_path / "out" / curve["png"]).read_bytes()[:4] == b"\x89PNG"
     assert f"]({curve['png']})" in text and "all shared: iql left out" in text
+
+
+# ------------------------------------------------------------------ --status: progress and time left
+
+
+def timed(algo: str, seed: int, seconds: float) -> dict:
+    return {**summary(algo, seed, 1.0, [0.0, 5.0]), "process_seconds": seconds}
+
+
+@pytest.fixture
+def timed_grid(tmp_path) -> Path:
+    """reacher x {esr, sac, iql} x seeds 0-3: esr 3 finished (600, 900, 2400 s), 1 missing; sac 1 finished
+    (120 s), 1 failed, 2 missing; iql nothing finished."""
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=esr,sac,iql", "seed=range(0,4)"])
+    for seed, seconds in enumerate((600.0, 900.0, 2400.0)):
+        write_job(sweep, "esr", seed, result=timed("esr", seed, seconds))
+    write_job(sweep, "sac", 0, result=timed("sac", 0, 120.0))
+    write_job(sweep, "sac", 1)  # a folder without a summary and without a live lock: failed
+    return sweep
+
+
+def test_each_method_is_counted_by_status_and_timed_by_its_median_run(timed_grid):
+    progress = {row.method: row for row in grid_progress(scan_sweep(timed_grid))}
+    assert progress["esr"].counts == {"finished": 3, "running": 0, "failed": 0, "missing": 1}
+    assert progress["sac"].counts == {"finished": 1, "running": 0, "failed": 1, "missing": 2}
+    assert progress["iql"].counts == {"finished": 0, "running": 0, "failed": 0, "missing": 4}
+    assert progress["esr"].run_seconds == 900.0  # the median of 600, 900, 2400
+    assert progress["esr"].seconds_left == 900.0
+    assert progress["sac"].seconds_left == 3 * 120.0  # the failed point runs again
+    assert progress["iql"].run_seconds is None and progress["iql"].seconds_left is None
+
+
+def test_the_estimate_divides_by_the_jobs_at_once_and_names_the_untimed_methods(timed_grid):
+    text = format_progress(grid_progress(scan_sweep(timed_grid)), jobs=2)
+    assert "| esr | 3 | 0 | 0 | 1 | 15 min | 15 min |" in text
+    assert "| iql | 0 | 0 | 0 | 4 | — | unknown (no finished run) |" in text
+    # (900 + 360) s = 21 min of process time, 10.5 min at 2 jobs
+    assert text.endswith(
+        "4 of 12 grid points finished; about 21 min of process time left, 10 min at 2 jobs at once, "
+        "not counting iql (no finished run to time)."
+    )
+    with pytest.raises(ValueError, match="jobs must be at least 1"):
+        format_progress([], jobs=0)
+
+
+def test_jobs_at_once_come_from_the_sweeps_launcher():
+    assert launcher_jobs({"hydra": {"launcher": {"n_jobs": 2}}}) == 2
+    assert launcher_jobs({"hydra": {"launcher": {"array_parallelism": 64}}}) == 64
+    assert launcher_jobs({"hydra": {"launcher": {"n_jobs": -1}}}) == 1  # joblib's "all cores" is not a count
+    assert launcher_jobs(None) == 1
+
+
+def test_the_command_line_prints_the_status_and_writes_nothing(timed_grid, capsys):
+    spec = importlib.util.spec_from_file_location("report_cli", Path(__file__).parents[2] / "recipes" / "report.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    before = sorted(timed_grid.rglob("*"))
+    assert script.main([str(timed_grid), "--status", "--jobs", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "at 3 jobs at once" in out and "| sac | 1 | 0 | 1 | 2 | 2 min | 6 min |" in out
+    assert sorted(timed_grid.rglob("*")) == before
+    assert script.main([str(timed_grid), "--status", "--jobs", "0"]) == 2

@@ -1,0 +1,101 @@
+"""How far a grid has got and about how long the rest will take, read from its folders in seconds.
+
+    python recipes/report.py SWEEP_DIR --status [--jobs N]
+
+The estimate is each method's median ``process_seconds`` over its finished runs (the recipe's own
+process time, summed over resumes, ``summary.json``) times the method's grid points still to run
+(running, failed and missing), divided by the number of jobs running at once. It is an upper
+bound in one way (a running point counts as a whole run) and blind in another (a method with no
+finished run yet has no time, and is named as such); it assumes the remaining runs run on the
+same machine at the same load as the finished ones.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from torchrl_esr.report.sweep import STATUSES, Sweep
+
+__all__ = ["MethodProgress", "format_progress", "grid_progress", "launcher_jobs"]
+
+LEFT = ("running", "failed", "missing")  # what the same grid command still runs
+
+
+@dataclass(frozen=True)
+class MethodProgress:
+    """One method's grid points by status, and the median process time of its finished runs."""
+
+    method: str
+    counts: Mapping[str, int]  # every status of STATUSES
+    run_seconds: float | None  # median over finished runs with a process time; None without any
+
+    @property
+    def left(self) -> int:
+        return sum(self.counts[status] for status in LEFT)
+
+    @property
+    def seconds_left(self) -> float | None:
+        """Process seconds still to run, or None when no finished run gives a time (and some are left)."""
+        if not self.left:
+            return 0.0
+        return None if self.run_seconds is None else self.left * self.run_seconds
+
+
+def grid_progress(sweep: Sweep) -> list[MethodProgress]:
+    """Per method (in the order of the sweep's records), its points by status and its run time."""
+    counts: dict[str, Counter] = {}
+    seconds: dict[str, list[float]] = {}
+    for record in sweep.records:
+        method = record.point.method
+        counts.setdefault(method, Counter())[record.status] += 1
+        process_seconds = (record.summary or {}).get("process_seconds")
+        if record.status == "finished" and process_seconds is not None:
+            seconds.setdefault(method, []).append(float(process_seconds))
+    return [
+        MethodProgress(
+            method,
+            {status: tally[status] for status in STATUSES},
+            statistics.median(seconds[method]) if method in seconds else None,
+        )
+        for method, tally in counts.items()
+    ]
+
+
+def launcher_jobs(multirun: Mapping | None) -> int:
+    """Jobs at once under the sweep's launcher: joblib's ``n_jobs``, SLURM's ``array_parallelism``, else 1."""
+    launcher = ((multirun or {}).get("hydra") or {}).get("launcher") or {}
+    for key in ("n_jobs", "array_parallelism"):
+        value = launcher.get(key)
+        if isinstance(value, int) and value > 0:
+            return value
+    return 1
+
+
+def _hours(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
+
+
+def format_progress(progress: Sequence[MethodProgress], jobs: int) -> str:
+    """A Markdown table of the methods' progress and a line with the whole grid's estimate."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1; got {jobs}")
+    lines = [
+        "| method | finished | running | failed | missing | median run (process time) | left (process time) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in progress:
+        run = "—" if row.run_seconds is None else _hours(row.run_seconds)
+        left = "unknown (no finished run)" if row.seconds_left is None else _hours(row.seconds_left)
+        lines.append(f"| {row.method} | " + " | ".join(str(row.counts[s]) for s in STATUSES) + f" | {run} | {left} |")
+    total = sum(sum(row.counts.values()) for row in progress)
+    finished = sum(row.counts["finished"] for row in progress)
+    known = sum(row.seconds_left for row in progress if row.seconds_left is not None)
+    unknown = [row.method for row in progress if row.seconds_left is None]
+    at_once = f"{jobs} job" + ("s" if jobs != 1 else "")
+    estimate = f"about {_hours(known)} of process time left, {_hours(known / jobs)} at {at_once} at once"
+    if unknown:
+        estimate += f", not counting {', '.join(unknown)} (no finished run to time)"
+    return "\n".join([*lines, "", f"{finished} of {total} grid points finished; {estimate}."])

@@ -10,6 +10,8 @@
 #       namespace=esr-medium dmc.td3.hidden=256 dmc.td3.batch_size=256 dmc.td3.init_random_frames=10000 \
 #       dmc.td3.lr=3e-4
 #   python recipes/esr_o2o.py -m experiment=claim [hydra/launcher=local|slurm]
+# The cheaper rows through all seeds first, esr_author (about 3x an ESR run) last (docs/grids.md):
+#   python recipes/esr_o2o.py -m experiment=claim hydra/launcher=local algo=esr,esr_plus,iql,pex,rlpd,sac
 # Report: python recipes/report.py multirun/claim
 defaults:
   - override /scale: medium

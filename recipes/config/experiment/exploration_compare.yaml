@@ -7,6 +7,8 @@
 # played no part in choosing it (on seeds 0-2 it would repeat the very runs that won the screen). Every
 # other setting equals the screen's (tests/recipes/test_grids.py).
 #   python recipes/esr_o2o.py -m experiment=exploration_compare [hydra/launcher=local|slurm]
+# The cheaper rows through all seeds first, esr_author (3-6x an ESR run) last (docs/grids.md):
+#   python recipes/esr_o2o.py -m experiment=exploration_compare hydra/launcher=local algo=esr,esr_plus,rlpd,sac
 # Report: python recipes/report.py multirun/exploration_compare
 defaults:
   - override /scale: small

@@ -367,6 +367,10 @@ def test_the_estimate_divides_by_the_jobs_at_once_and_names_the_untimed_methods(
         "4 of 12 grid points finished; about 21 min of process time left, 10 min at 2 jobs at once, "
         "not counting iql (no finished run to time)."
     )
+    untimed = [row for row in grid_progress(scan_sweep(timed_grid)) if row.method == "iql"]
+    assert format_progress(untimed, jobs=2).endswith(
+        "0 of 4 grid points finished; no estimate yet: no method has a finished run to time."
+    )
     with pytest.raises(ValueError, match="jobs must be at least 1"):
         format_progress([], jobs=0)
 

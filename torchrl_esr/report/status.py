@@ -96,6 +96,8 @@ def format_progress(progress: Sequence[MethodProgress], jobs: int) -> str:
     unknown = [row.method for row in progress if row.seconds_left is None]
     at_once = f"{jobs} job" + ("s" if jobs != 1 else "")
     estimate = f"about {_hours(known)} of process time left, {_hours(known / jobs)} at {at_once} at once"
-    if unknown:
+    if unknown and len(unknown) == len(progress):
+        estimate = "no estimate yet: no method has a finished run to time"
+    elif unknown:
         estimate += f", not counting {', '.join(unknown)} (no finished run to time)"
     return "\n".join([*lines, "", f"{finished} of {total} grid points finished; {estimate}."])

@@ -1,0 +1,4 @@
+- seed=3
+- algo=esr_plus
+- env=reacher_bl_br
+- experiment=exploration_compare

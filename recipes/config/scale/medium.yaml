@@ -4,7 +4,8 @@
 # Measured here (one core): an ESR update takes 31 ms, 24 ms with psi frozen
 # (benchmarks/results/update_throughput_hidden64.md), and a SAC run from
 # scratch 22.8 min (experiment=claim_pilot; about 60% gradient updates, the rest env steps of
-# collection and of the evaluations' 50k steps); so an ESR run comes to about 30 min, 45 at UTD 1.
+# collection and of the evaluations' 50k steps); an ESR run took 28 min (experiment=claim, walker run ->
+# jump, 1 thread beside another job), about 45 at UTD 1.
 # The paper's networks are 1024 wide.
 scale_name: medium
 threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default

@@ -65,6 +65,11 @@ def test_the_paper_grids_are_declared():
     assert len(grid_points("reward_gap")) == 6 * 5
 
 
+def test_every_grid_is_listed_in_the_grids_page():
+    listed = re.findall(r"^\| `([a-z_]+)`(?:, `([a-z_]+)`)? \|", (REPO / "docs" / "grids.md").read_text(), re.M)
+    assert sorted(name for row in listed for name in row if name) == EXPERIMENTS
+
+
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_grid_point_gets_its_own_folder(experiment):
     # Hydra names a job's folder from its overrides alone (get_overrides_dirname, with the job config's

@@ -28,10 +28,13 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.only and not args.restore:
         parser.error("--only selects runs to restore; give it with --restore")
-    if args.restore:
-        copied = restore_finished_runs(args.source, args.destination, only=args.only)
-    else:
-        copied = archive_finished_runs(args.source, args.destination)
+    try:
+        if args.restore:
+            copied = restore_finished_runs(args.source, args.destination, only=args.only)
+        else:
+            copied = archive_finished_runs(args.source, args.destination)
+    except FileNotFoundError as err:
+        parser.error(str(err))
     print(f"{len(copied)} finished run(s) copied to {args.destination}" + "".join(f"\n  {p}" for p in copied))
 
 

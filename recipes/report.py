@@ -80,12 +80,24 @@ def print_status(sweep, jobs: int | None) -> int:
     return 0
 
 
+_WHAT_TO_PASS = "pass a grid's sweep folder (multirun/<experiment>) or its archive (benchmarks/results/<experiment>)."
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     quiet_console()
     args = parse_args(argv)
     out = args.out if args.out is not None else args.sweep_dir / "report"
+    if not args.sweep_dir.is_dir():
+        print(f"{args.sweep_dir}: no such folder; {_WHAT_TO_PASS}", file=sys.stderr)
+        return 2
     sweep = scan_sweep(args.sweep_dir, skip=out)
+    if not sweep.records:
+        print(
+            f"{args.sweep_dir}: no run folders and no multirun.yaml, nothing to report; {_WHAT_TO_PASS}",
+            file=sys.stderr,
+        )
+        return 2
     if args.status:
         return print_status(sweep, args.jobs)
     methods = sorted({record.point.method for record in sweep.records})

@@ -1,6 +1,8 @@
 """Archiving a grid's finished runs and restoring them on another machine."""
 
+import importlib.util
 import json
+from pathlib import Path
 
 import pytest
 import yaml
@@ -60,6 +62,20 @@ def test_restore_keeps_a_run_the_sweep_already_holds(tmp_path):
 def test_a_missing_sweep_folder_is_named(tmp_path):
     with pytest.raises(FileNotFoundError, match="No sweep folder at .*hydra.sweep.dir"):
         archive_finished_runs(tmp_path / "nope", tmp_path / "archive")
+
+
+def test_the_command_line_names_a_missing_folder_without_a_traceback(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location(
+        "archive_cli", Path(__file__).parents[2] / "recipes" / "archive_runs.py"
+    )
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    for argv in ([str(tmp_path / "nope"), str(tmp_path / "archive")], ["--restore", str(tmp_path / "nope"), "x"]):
+        with pytest.raises(SystemExit) as stop:
+            script.main(argv)
+        assert stop.value.code == 2
+        assert "Traceback" not in capsys.readouterr().err
+    assert sorted(tmp_path.iterdir()) == []  # nothing created
 
 
 def test_a_filtered_restore_seeds_another_grid_with_the_points_it_shares(tmp_path):

@@ -382,6 +382,19 @@ def test_jobs_at_once_come_from_the_sweeps_launcher():
     assert launcher_jobs(None) == 1
 
 
+def test_the_command_line_refuses_a_folder_without_runs_and_writes_nothing(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("report_cli", Path(__file__).parents[2] / "recipes" / "report.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main([str(tmp_path / "nope")]) == 2
+    assert "no such folder; pass a grid's sweep folder" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert script.main([str(empty)]) == 2
+    assert "no run folders and no multirun.yaml" in capsys.readouterr().err
+    assert sorted(tmp_path.rglob("*")) == [empty]  # no report folder written
+
+
 def test_the_command_line_prints_the_status_and_writes_nothing(timed_grid, capsys):
     spec = importlib.util.spec_from_file_location("report_cli", Path(__file__).parents[2] / "recipes" / "report.py")
     script = importlib.util.module_from_spec(spec)

@@ -12,6 +12,7 @@ pretrained.pt, learning_curve.png and summary.json.
 """
 
 import time
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
@@ -58,16 +59,18 @@ def main(cfg: DictConfig) -> None:
         agent = make_agent(config["algo"], config["network"], pair, compile=cfg.compile)
         check_learner(config, pretrains=agent.pretrains)
         buffers = make_buffers(agent, train_data, pair, config)
+        pretrained = pretrained_io(agent, dataset, config)
+        if cfg.pretrained and not run.resuming:
+            pretrained.check(Path(cfg.pretrained))  # a pretrained.pt that does not fit is refused here
 
         # Create the logger and record the run
         logger = make_logger(config["logger"], run.path, config=config)
         run.begin()
 
         # Pre-train on M_i, switch, fine-tune on M_j (evaluating, checkpointing, resumable)
-        save_pretrained, load_pretrained = pretrained_io(agent, dataset, config)
         trainer = OfflineToOnline(
             agent, buffers, envs.make_online_env, envs.evaluate_offline, envs.evaluate_online,
-            Schedule.from_config(config, pair), run.path, cfg.seed, save_pretrained, load_pretrained,
+            Schedule.from_config(config, pair), run.path, cfg.seed, pretrained.save, pretrained.load,
             logger=logger, show_progress=cfg.progress, shared=SharedPretraining.for_run(config, run.threads),
             process_started=started,
         )  # fmt: skip

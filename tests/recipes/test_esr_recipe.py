@@ -113,6 +113,19 @@ def test_pretrained_skips_the_offline_phase(minari_root, tmp_path):
     first_summary = json.loads((first / "summary.json").read_text())
     assert summary["online"]["evals"] == first_summary["online"]["evals"]
 
+    # A pretrained.pt that is missing or of other settings is refused before the run folder is written.
+    refused = tmp_path / "refused"
+    for given, message in [
+        (tmp_path / "none.pt", "does not exist"),
+        (first / "pretrained.pt", "pre-trained with other settings: algo.num_members: 2 -> 3"),
+    ]:
+        result = run_recipe(
+            "env=reacher", f"dataset.root={minari_root}", f"run_dir={refused}", f"pretrained={given}",
+            "network.num_members=3", *TINY, check=False,
+        )  # fmt: skip
+        assert result.returncode != 0 and message in result.stderr, result.stderr[-2000:]
+        assert not refused.exists()
+
 
 def _recipe_process(*overrides):
     env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}

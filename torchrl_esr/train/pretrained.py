@@ -24,7 +24,7 @@ import hashlib
 import json
 import os
 import pickle
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,7 +34,7 @@ import torch
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.run_dir import config_differences
 
-__all__ = ["FORMAT", "Pretrained", "load_pretrained", "read_pretrained", "save_pretrained"]
+__all__ = ["FORMAT", "Pretrained", "check_pretrained", "load_pretrained", "read_pretrained", "save_pretrained"]
 
 FORMAT = "torchrl_esr.pretrained/2"
 # Statistics of one dataset computed twice (another device, another reduction order) agree to this.
@@ -141,9 +141,9 @@ def read_pretrained(path: str | Path) -> Pretrained:
     )
 
 
-def load_pretrained(
+def check_pretrained(
     path: str | Path,
-    modules: Mapping[str, torch.nn.Module],
+    module_names: Iterable[str],
     *,
     identity: dict,
     dataset_id: str,
@@ -151,11 +151,11 @@ def load_pretrained(
     obs_std: torch.Tensor,
     use_saved_normalization: bool = False,
 ) -> Pretrained:
-    """Load the ``pretrained.pt`` at ``path`` into ``modules`` after checking it fits this run.
+    """The ``pretrained.pt`` at ``path``, once checked to fit this run; loads nothing.
 
     Args:
         path: a file written by :func:`save_pretrained`.
-        modules: name -> freshly built module, loaded in place.
+        module_names: the names of the modules the run will load from it.
         identity: this run's settings; they must equal the saved ones.
         dataset_id, obs_mean, obs_std: this run's dataset and the statistics its data and
             envs are normalised with; they must be those of the pre-training.
@@ -167,7 +167,8 @@ def load_pretrained(
 
     Raises:
         ConfigError: see :func:`read_pretrained`; or the settings differ; or the dataset
-            differs (its id, or its statistics) and ``use_saved_normalization`` is false.
+            differs (its id, or its statistics) and ``use_saved_normalization`` is false; or a
+            module is missing.
     """
     saved = read_pretrained(path)
     changed = config_differences(_named_in(saved.identity, identity), identity)
@@ -179,9 +180,37 @@ def load_pretrained(
         )
     if not use_saved_normalization:
         _check_dataset(path, saved, dataset_id, torch.as_tensor(obs_mean).cpu(), torch.as_tensor(obs_std).cpu())
-    missing = sorted(set(modules) - set(saved.modules))
+    missing = sorted(set(module_names) - set(saved.modules))
     if missing:
         raise ConfigError(f"{path} holds no module {missing} (it holds {sorted(saved.modules)}). {_FIX}")
+    return saved
+
+
+def load_pretrained(
+    path: str | Path,
+    modules: Mapping[str, torch.nn.Module],
+    *,
+    identity: dict,
+    dataset_id: str,
+    obs_mean: torch.Tensor,
+    obs_std: torch.Tensor,
+    use_saved_normalization: bool = False,
+) -> Pretrained:
+    """Load the ``pretrained.pt`` at ``path`` into ``modules`` (name -> freshly built module,
+    loaded in place) after :func:`check_pretrained`; returns the file's contents.
+
+    Raises:
+        ConfigError: as :func:`check_pretrained`.
+    """
+    saved = check_pretrained(
+        path,
+        modules,
+        identity=identity,
+        dataset_id=dataset_id,
+        obs_mean=obs_mean,
+        obs_std=obs_std,
+        use_saved_normalization=use_saved_normalization,
+    )
     for name, module in modules.items():
         module.load_state_dict(saved.modules[name])
     return saved

@@ -18,12 +18,12 @@ from omegaconf import OmegaConf
 
 from torchrl_esr.data import OfflineDataset
 from torchrl_esr.train.agent import Agent
-from torchrl_esr.train.pretrained import load_pretrained, read_pretrained, save_pretrained
+from torchrl_esr.train.pretrained import check_pretrained, load_pretrained, read_pretrained, save_pretrained
 from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.seeding import job_threads
 from torchrl_esr.train.shared_pretraining import pretraining_algo_settings
 
-__all__ = ["open_run", "pretrained_io", "run_dataset"]
+__all__ = ["PretrainedIO", "open_run", "pretrained_io", "run_dataset"]
 
 IDENTITY_IGNORES = ("lr",)  # beyond the online-only settings, what a fine-tuning may change without pre-training again
 
@@ -58,14 +58,28 @@ def run_dataset(dataset: OfflineDataset, config: Mapping) -> OfflineDataset:
     return dataset
 
 
-def pretrained_io(
-    agent: Agent, dataset: OfflineDataset, config: Mapping
-) -> tuple[Callable[[Path], None], Callable[[Path], None]]:
-    """``(save, load)`` of ``agent``'s pre-trained modules, tagged with what they were trained on."""
+@dataclasses.dataclass(frozen=True)
+class PretrainedIO:
+    """A run's ``pretrained.pt`` operations, each tagged with what the agent is trained on.
+
+    Attributes:
+        save: write the agent's pre-trained modules to a path (not over an existing file).
+        load: load a path into the agent, after ``check``.
+        check: refuse a path that does not fit this run (missing, damaged, other settings or
+            dataset), loading nothing: the recipe calls it before the run folder is written.
+    """
+
+    save: Callable[[Path], None]
+    load: Callable[[Path], None]
+    check: Callable[[Path], None]
+
+
+def pretrained_io(agent: Agent, dataset: OfflineDataset, config: Mapping) -> PretrainedIO:
+    """The :class:`PretrainedIO` of ``agent`` trained on ``dataset`` with ``config``."""
     algo = {k: v for k, v in pretraining_algo_settings(config["algo"]).items() if k not in IDENTITY_IGNORES}
     identity = {"env": config["env"]["name"], "algo": algo, "network": config["network"]}
-
     statistics = {"dataset_id": dataset.dataset_id, "obs_mean": dataset.obs_mean, "obs_std": dataset.obs_std}
+    saved_normalization = config.get("pretrained_normalization") == "saved"
 
     def save(path: Path) -> None:
         if not path.exists():  # a resumed run has written it already
@@ -73,11 +87,12 @@ def pretrained_io(
 
     def load(path: Path) -> None:
         load_pretrained(
-            path,
-            agent.state_modules(),
-            identity=identity,
-            **statistics,
-            use_saved_normalization=config.get("pretrained_normalization") == "saved",
+            path, agent.state_modules(), identity=identity, **statistics, use_saved_normalization=saved_normalization
         )
 
-    return save, load
+    def check(path: Path) -> None:
+        check_pretrained(
+            path, agent.state_modules(), identity=identity, **statistics, use_saved_normalization=saved_normalization
+        )
+
+    return PretrainedIO(save, load, check)

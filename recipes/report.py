@@ -43,14 +43,28 @@ from torchrl_esr.report.sweep import MULTIRUN_FILE, scan_sweep, write_sweep_repo
 from torchrl_esr.third_party import quiet_console
 
 
+def _replications(text: str) -> int:
+    reps = int(text)
+    if reps < 1:
+        raise argparse.ArgumentTypeError(f"{reps}: give 1 or more bootstrap replications (default {DEFAULT_REPS})")
+    return reps
+
+
+def _coverage(text: str) -> float:
+    confidence = float(text)
+    if not 0 < confidence < 1:
+        raise argparse.ArgumentTypeError(f"{confidence}: give a coverage in (0, 1), e.g. {DEFAULT_CONFIDENCE}")
+    return confidence
+
+
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__
     )
     parser.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
     parser.add_argument("--out", type=Path, default=None, help="output folder; default SWEEP_DIR/report")
-    parser.add_argument("--reps", type=int, default=DEFAULT_REPS, help="bootstrap replications")
-    parser.add_argument("--confidence", type=float, default=DEFAULT_CONFIDENCE, help="coverage of the intervals")
+    parser.add_argument("--reps", type=_replications, default=DEFAULT_REPS, help="bootstrap replications")
+    parser.add_argument("--confidence", type=_coverage, default=DEFAULT_CONFIDENCE, help="coverage of the intervals")
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     parser.add_argument("--strict", action="store_true", help="exit 1 when some grid point has not finished")
     parser.add_argument("--quiet", action="store_true", help="do not print the report")

@@ -393,6 +393,10 @@ def test_the_command_line_refuses_a_folder_without_runs_and_writes_nothing(tmp_p
     assert script.main([str(empty)]) == 2
     assert "no run folders and no multirun.yaml" in capsys.readouterr().err
     assert sorted(tmp_path.rglob("*")) == [empty]  # no report folder written
+    for bad in (["--reps", "0"], ["--confidence", "1.5"], ["--confidence", "0"]):
+        with pytest.raises(SystemExit) as stop:
+            script.main([str(empty), *bad])
+        assert stop.value.code == 2 and "Traceback" not in capsys.readouterr().err
 
 
 def test_the_command_line_prints_the_status_and_writes_nothing(timed_grid, capsys):

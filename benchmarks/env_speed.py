@@ -54,8 +54,10 @@ def steps_per_second(family: str, task: str, steps: int, with_physics: bool) -> 
 def main() -> None:
     """Times every family and writes the JSON and Markdown results."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--steps", type=int, default=3000, help="env steps timed per policy (default 3000)")
     args = parser.parse_args()
+    if args.steps < 1:
+        parser.error(f"--steps {args.steps}: time 1 or more steps.")
     torch.set_num_threads(1)
     rows = []
     for family, (task, package) in CASES.items():

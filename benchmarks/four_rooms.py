@@ -198,6 +198,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.seeds < 2:
         parser.error("--seeds must be >= 2 for a standard deviation and a confidence interval.")
+    if args.budget < 1 or args.figure_steps < 1:
+        parser.error("--budget and --figure-steps must be 1 or more online steps.")
     s = Settings(online_budget=args.budget)
     start = time.perf_counter()
     runs = [run_seed(s, seed) for seed in range(args.seeds)]

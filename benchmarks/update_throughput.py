@@ -476,7 +476,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--hidden", type=int, default=HIDDEN, help=f"width of every hidden layer (default {HIDDEN})")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    for flag, values in (("--threads", [args.threads]), ("--members", args.members or []), ("--hidden", [args.hidden])):
+        if any(value < 1 for value in values):
+            parser.error(f"{flag} {' '.join(map(str, values))}: every value must be 1 or more.")
+    return args
 
 
 def run(args: argparse.Namespace) -> dict:

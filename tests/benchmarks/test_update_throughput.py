@@ -170,3 +170,10 @@ def test_compiled_update_matches_eager(ut):
     diff = ut.compile_update(update, ut.make_batch(4, 2, 16, CPU))
     assert diff < ut.COMPILE_ATOL
     assert update.loss_fn is not None and torch.isfinite(update(ut.make_batch(4, 2, 16, CPU)))
+
+
+@pytest.mark.parametrize("bad", [["--members", "4", "0"], ["--hidden", "0"], ["--threads", "0"]])
+def test_a_count_below_one_is_a_command_line_error(ut, bad, capsys):
+    with pytest.raises(SystemExit) as stop:
+        ut.parse_args(bad)
+    assert stop.value.code == 2 and "must be 1 or more" in capsys.readouterr().err

@@ -7,6 +7,7 @@ from data_fakes import make_episodes
 
 from torchrl_esr.data import DatasetError, load_dataset
 from torchrl_esr.data.collect import LEVELS, TD3Settings, collect_levels, dataset_id, episode_returns
+from torchrl_esr.errors import ConfigError
 
 FRAMES = 2000
 TINY = TD3Settings(hidden=32, batch_size=32, init_random_frames=500, frames_per_batch=500, lr=3e-4)
@@ -76,6 +77,21 @@ def test_existing_levels_are_refused_before_any_training(reacher_levels):
     root = reacher_levels[0]
     with pytest.raises(DatasetError, match="already exist"):
         collect_levels("reacher", "top_left", FRAMES, root=root, settings=TINY)
+
+
+@pytest.mark.parametrize(
+    "setting, named",
+    [({"hidden": 0}, "hidden=0"), ({"lr": 0.0}, "lr=0.0"), ({"tau": 1.5, "batch_size": -1}, "batch_size=-1, tau=1.5")],
+)
+def test_td3_settings_out_of_range_are_named(setting, named):
+    with pytest.raises(ConfigError, match=f"out of range: {named}. Fix:"):
+        TD3Settings(**setting)
+
+
+def test_a_collection_of_no_frames_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(ConfigError, match="frames=0: a collection needs 1 or more"):
+        collect_levels("reacher", "top_left", 0, root=tmp_path)
+    assert not any(tmp_path.iterdir())
 
 
 def test_metaworld_scripted_policy_reports_success(tmp_path):

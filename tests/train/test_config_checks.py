@@ -30,6 +30,7 @@ REJECTED = [
     ("finetune.buffer_size=0", "finetune.buffer_size must be >= 1"),
     ("finetune.eval_every=0", "finetune.eval_every must be >= 1"),
     ("eval.episodes=0", "eval.episodes must be >= 1"),
+    ("dataset.collect_frames=0", "dataset.collect_frames must be >= 1"),
     ("seed=-1", "seed must be >= 0"),
     ("threads=-3", "threads must be >= 1 or null"),
     ("threads=0", "threads must be >= 1 or null"),

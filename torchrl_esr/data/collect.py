@@ -43,6 +43,7 @@ from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.minari_io import minari_dataset_dir, write_datasets
 from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
 from torchrl_esr.envs.registry import DMC_FAMILIES
+from torchrl_esr.errors import ConfigError
 
 __all__ = [
     "LEVELS",
@@ -76,6 +77,27 @@ class TD3Settings:
     init_random_frames: int = 4000
     frames_per_batch: int = 1000
     updates_per_frame: float = 1.0
+
+    def __post_init__(self) -> None:
+        rules = {
+            "hidden": self.hidden >= 1,
+            "batch_size": self.batch_size >= 1,
+            "frames_per_batch": self.frames_per_batch >= 1,
+            "init_random_frames": self.init_random_frames >= 0,
+            "lr": self.lr > 0,
+            "updates_per_frame": self.updates_per_frame > 0,
+            "exploration_std": self.exploration_std >= 0,
+            "target_noise_std": self.target_noise_std >= 0,
+            "target_noise_clip": self.target_noise_clip >= 0,
+            "tau": 0 < self.tau <= 1,
+            "gamma": 0 < self.gamma <= 1,
+        }
+        wrong = [f"{name}={getattr(self, name)!r}" for name, valid in rules.items() if not valid]
+        if wrong:
+            raise ConfigError(
+                f"TD3 collection settings out of range: {', '.join(wrong)}. Fix: counts, widths and rates > 0 "
+                "(init_random_frames and the noise >= 0), tau and gamma in (0, 1]; the defaults are UTDS's."
+            )
 
 
 def dataset_id(family: str, task: str, level: str, version: int = 0, namespace: str = "esr") -> str:
@@ -478,6 +500,8 @@ def collect_levels(
     rollouts). Meta-World: :func:`collect_scripted` with ``frames // 500`` episodes.
     ``kwargs`` go to those functions.
     """
+    if frames < 1:
+        raise ConfigError(f"frames={frames}: a collection needs 1 or more environment steps (UTDS: 2000000).")
     if family in DMC_FAMILIES:
         return collect_td3_levels(family, task, frames, seed, root, **kwargs)
     if family == "metaworld":

@@ -24,6 +24,7 @@ POSITIVE_SETTINGS = (
     ("finetune.buffer_size", 1),
     ("finetune.eval_every", 1),
     ("eval.episodes", 1),
+    ("dataset.collect_frames", 1),
 )
 NON_NEGATIVE_SETTINGS = ("pretrain.steps", "finetune.frames", "finetune.random_frames", "seed")
 

@@ -300,7 +300,6 @@ def test_unknown_env_is_a_clear_command_line_error(tmp_path):
         ("network.num_members=0", "num_members must be >= 1"),
         ("algo.gamma=1.5", "gamma must be in \\(0, 1\\]"),
         ("algo.gamma=0", "gamma must be in \\(0, 1\\]"),
-        ("finetune.frames_per_batch=300", "must divide the segment"),
         ("finetune.data=relabeled", None),
     ],
 )

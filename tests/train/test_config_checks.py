@@ -11,6 +11,7 @@ from omegaconf import OmegaConf
 
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.config import check_config, check_learner
+from torchrl_esr.train.pipeline import Schedule, segment_frames
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -39,14 +40,30 @@ REJECTED = [
     ("algo.tau=0", "algo.tau must be in \\(0, 1\\]"),
     ("algo.gamma=1.5", "algo.gamma must be in \\(0, 1\\]"),
     ("network.num_members=0", "algo.num_members must be >= 1"),
-    ("finetune.frames_per_batch=300", "must divide the segment"),
+    ("algo.alpha_init=0", "algo.alpha_init must be > 0"),
+    ("algo.bc_coef=-1", "algo.bc_coef must be >= 0"),
+    ("algo.optimism_beta=-0.5", "algo.optimism_beta must be >= 0"),
+    ("algo.optimism_updates=0", "algo.optimism_updates must be >= 1 or null"),
+    ("algo=iql algo.expectile=1.5", "algo.expectile must be in \\(0, 1\\)"),
+    ("algo=iql algo.per_hparams.antmaze.expectile=0", "algo.per_hparams.antmaze.expectile must be in \\(0, 1\\)"),
+    ("algo=iql algo.temperature=-1", "algo.temperature must be > 0"),
+    ("algo=cql algo.min_q_weight=-1", "algo.min_q_weight must be >= 0"),
+    ("algo=td3bc algo.policy_delay=0", "algo.policy_delay must be >= 1"),
+    ("algo.target_entropy=high", "algo.target_entropy must be auto \\(-\\|A\\|\\), auto_half"),
+    ("algo.finetune_data=offline", "algo.finetune_data must be null or one of online, relabeled, symmetric"),
+    ("finetune.data=offline", "finetune.data must be one of auto, online, relabeled, symmetric"),
+    ("network.sf_cells=[256,0]", "network.sf_cells must be a list of layer widths, each >= 1"),
+    ("network.actor_cells=[-4]", "network.actor_cells must be a list of layer widths"),
+    ("env.reward_shift=nan", "env.reward_shift: NaN or infinite. Fix: give a finite number"),
+    ("algo.lr=inf", "algo.lr: NaN or infinite"),
     ("finetune.eval_every=300", "eval_every must be a multiple of finetune.frames_per_batch"),
 ]
 
 
 def composed(*overrides):
+    overrides = [part for override in overrides for part in override.split()]  # "algo=iql algo.x=1": two overrides
     with initialize_config_dir(config_dir=str(REPO / "recipes" / "config"), version_base="1.3"):
-        return OmegaConf.to_container(compose(config_name="esr_o2o", overrides=list(overrides)), resolve=True)
+        return OmegaConf.to_container(compose(config_name="esr_o2o", overrides=overrides), resolve=True)
 
 
 @pytest.mark.parametrize("override, message", REJECTED, ids=[override for override, _ in REJECTED])
@@ -59,6 +76,39 @@ def test_each_rejected_setting_names_itself_and_the_fix(override, message):
 def test_the_defaults_of_every_scale_pass():
     for scale in ("demo", "small", "paper"):
         assert check_config(composed(f"scale={scale}")).name == "reacher"
+
+
+def _shipped(group: str) -> list[str]:
+    return sorted(path.stem for path in (REPO / "recipes" / "config" / group).glob("*.yaml"))
+
+
+def test_every_algo_config_passes_as_shipped():
+    assert len(_shipped("algo")) >= 20
+    for algo in _shipped("algo"):
+        check_config(composed(f"algo={algo}"))
+
+
+@pytest.mark.parametrize("scale", _shipped("scale"))
+def test_every_env_passes_at_every_scale_and_its_segments_hold_whole_batches(scale):
+    assert len(_shipped("env")) >= 15
+    for env in _shipped("env"):
+        config = composed(f"env={env}", f"scale={scale}")
+        pair = check_config(config)
+        fine = config["finetune"]
+        schedule = Schedule.from_config(config, pair)
+        assert schedule.segment_frames % fine["frames_per_batch"] == 0
+        assert schedule.segment_frames % pair.episode_length == 0
+        assert schedule.segment_frames >= fine["segment_episodes"] * pair.episode_length
+        if (fine["segment_episodes"] * pair.episode_length) % fine["frames_per_batch"] == 0:
+            assert schedule.segment_frames == fine["segment_episodes"] * pair.episode_length  # as configured
+
+
+def test_a_segment_is_rounded_up_to_the_fewest_episodes_that_fill_whole_batches():
+    assert segment_frames(2, 1000, 500) == 2000  # reacher, walker: as configured
+    assert segment_frames(2, 700, 250) == 3500  # AntMaze umaze at demo scale: 5 episodes, 14 batches
+    assert segment_frames(10, 250, 1000) == 3000  # Jaco at paper scale: 12 episodes, 3 batches
+    assert segment_frames(1, 700, 250) == 3500
+    assert segment_frames(6, 700, 250) == 7000  # 6 episodes round up to 10
 
 
 def test_no_pretraining_steps_needs_a_pretrained_agent():

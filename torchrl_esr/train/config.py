@@ -3,8 +3,10 @@ anything is written, with a message naming the setting and the fix."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
+from torchrl_esr.data.buffers import FINETUNE_MODES
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import TaskPair, get_task_pair
 from torchrl_esr.envs.registry import DMC_FAMILIES
@@ -28,6 +30,33 @@ POSITIVE_SETTINGS = (
 )
 NON_NEGATIVE_SETTINGS = ("pretrain.steps", "finetune.frames", "finetune.random_frames", "seed")
 
+# Method settings (any algo, and their per_hparams sets), by name: (valid, the rule in words).
+ALGO_RANGES = {
+    "alpha_init": (lambda v: v > 0, "> 0"),
+    "bc_coef": (lambda v: v >= 0, ">= 0"),
+    "min_q_weight": (lambda v: v >= 0, ">= 0"),
+    "optimism_beta": (lambda v: v >= 0, ">= 0"),
+    "expectile": (lambda v: 0 < v < 1, "in (0, 1)"),
+    "temperature": (lambda v: v > 0, "> 0"),
+    "inv_temperature": (lambda v: v > 0, "> 0"),
+    "cql_temperature": (lambda v: v > 0, "> 0"),
+    "awac_lambda": (lambda v: v > 0, "> 0"),
+    "max_weight": (lambda v: v > 0, "> 0"),
+    "alpha": (lambda v: v > 0, "> 0"),  # TD3+BC's
+    "policy_noise": (lambda v: v >= 0, ">= 0"),
+    "noise_clip": (lambda v: v >= 0, ">= 0"),
+    "exploration_std": (lambda v: v >= 0, ">= 0"),
+    "tau_on_start": (lambda v: 0 < v <= 1, "in (0, 1]"),
+    "tau_on_end": (lambda v: 0 < v <= 1, "in (0, 1]"),
+    "tau_on_steps": (lambda v: v >= 0, ">= 0"),
+    "policy_delay": (lambda v: v >= 1, ">= 1"),
+    "num_random": (lambda v: v >= 1, ">= 1"),
+    "subsample": (lambda v: v >= 1, ">= 1"),
+    "optimism_updates": (lambda v: v >= 1, ">= 1 or null"),
+}
+FINETUNE_DATA = ("auto", *FINETUNE_MODES)
+TARGET_ENTROPY_WORDS = ("auto", "auto_half")
+
 
 def _get(cfg: Mapping, dotted: str):
     value = cfg
@@ -47,6 +76,24 @@ def _is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def _non_finite(value, path: str = "") -> list[str]:
+    """The dotted keys under ``value`` that hold NaN or an infinity."""
+    if isinstance(value, Mapping):
+        return [bad for key, item in value.items() for bad in _non_finite(item, f"{path}{key}.")]
+    if isinstance(value, (list, tuple)):
+        return [bad for i, item in enumerate(value) for bad in _non_finite(item, f"{path}{i}.")]
+    return [path.rstrip(".")] if isinstance(value, float) and not math.isfinite(value) else []
+
+
+def _check_algo_ranges(settings: Mapping, prefix: str) -> None:
+    for key, value in settings.items():
+        if isinstance(value, Mapping):  # per_hparams: every named set must be valid, not only the one in use
+            _check_algo_ranges(value, f"{prefix}{key}.")
+        elif key in ALGO_RANGES and value is not None:  # null: unset where a setting is optional
+            valid, rule = ALGO_RANGES[key]
+            _require(_is_number(value) and valid(value), f"{prefix}{key}", value, rule)
+
+
 def check_config(cfg: Mapping) -> TaskPair:
     """Stop at start-up on settings that cannot work; returns the task pair.
 
@@ -59,6 +106,9 @@ def check_config(cfg: Mapping) -> TaskPair:
         eval.episodes must be >= 1, got 0. Fix: set eval.episodes to a value >= 1.
     """
     pair = get_task_pair(cfg["env"]["name"])
+    non_finite = _non_finite(cfg)
+    if non_finite:
+        raise ConfigError(f"{', '.join(non_finite)}: NaN or infinite. Fix: give a finite number.")
     for setting, low in POSITIVE_SETTINGS:
         value = _get(cfg, setting)
         if value is not None:
@@ -83,18 +133,45 @@ def check_config(cfg: Mapping) -> TaskPair:
     for key, value in algo.items():
         if key == "lr" or key.endswith("_lr"):
             _require(_is_number(value) and value > 0, f"algo.{key}", value, "> 0")
+    _check_algo_ranges(algo, "algo.")
+    if "target_entropy" in algo:
+        entropy = algo["target_entropy"]
+        _require(
+            entropy in TARGET_ENTROPY_WORDS or _is_number(entropy),
+            "algo.target_entropy",
+            entropy,
+            "auto (-|A|), auto_half (-|A|/2) or a number",
+            "set algo.target_entropy=auto_half (the paper's) or a number such as -3",
+        )
+    if algo.get("finetune_data") is not None:
+        _require(
+            algo["finetune_data"] in FINETUNE_MODES,
+            "algo.finetune_data",
+            algo["finetune_data"],
+            f"null or one of {', '.join(FINETUNE_MODES)}",
+            "set algo.finetune_data=null (the run's finetune.data decides) or one of those",
+        )
+    for name, widths in (cfg.get("network") or {}).items():
+        if name.endswith("_cells"):
+            _require(
+                all(_is_number(width) and width >= 1 for width in widths),
+                f"network.{name}",
+                widths,
+                "a list of layer widths, each >= 1",
+                f"give widths of 1 or more, e.g. network.{name}=[256,256] ([] for no hidden layer)",
+            )
 
     finetune = cfg.get("finetune", {})
-    if {"segment_episodes", "frames_per_batch"} <= set(finetune):
-        segment = finetune["segment_episodes"] * pair.episode_length
-        if segment % finetune["frames_per_batch"]:
-            raise ConfigError(
-                f"finetune.frames_per_batch ({finetune['frames_per_batch']}) must divide the segment of "
-                f"{finetune['segment_episodes']} episodes x {pair.episode_length} steps. Fix: choose a divisor."
-            )
     if {"eval_every", "frames_per_batch"} <= set(finetune) and finetune["eval_every"] % finetune["frames_per_batch"]:
         raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
     if "data" in finetune:
+        _require(
+            finetune["data"] in FINETUNE_DATA,
+            "finetune.data",
+            finetune["data"],
+            f"one of {', '.join(FINETUNE_DATA)}",
+            "set finetune.data=auto (the method's own choice) or online, relabeled or symmetric",
+        )
         data_mode = resolve_finetune_data(finetune["data"], pair, algo["finetune_data"])
         if data_mode == "relabeled" and pair.family not in DMC_FAMILIES:
             raise ConfigError(

@@ -15,6 +15,7 @@ checkpoint holds the agent, its optimisers, the online buffer, the global RNGs a
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -36,6 +37,21 @@ __all__ = ["Buffers", "OfflineToOnline", "Schedule"]
 FINETUNE_SEED_OFFSET = 1  # fine-tuning reseeds with seed + 1, so pretrained=... repeats a run's online phase
 
 
+def segment_frames(episodes: int, episode_length: int, frames_per_batch: int) -> int:
+    """Env steps of a collector segment: the fewest whole episodes, at least ``episodes``, that
+    are also whole collector batches (TorchRL's collectors likewise round ``total_frames`` up to
+    whole batches).
+
+    Examples:
+        >>> segment_frames(2, 1000, 500)  # reacher at small scale: 2 episodes
+        2000
+        >>> segment_frames(2, 700, 500)  # AntMaze umaze: 5 episodes of 700 steps are 7 batches
+        3500
+    """
+    fewest = frames_per_batch // math.gcd(episode_length, frames_per_batch)  # episodes that fill whole batches
+    return -(-episodes // fewest) * fewest * episode_length  # episodes rounded up to a multiple of fewest
+
+
 @dataclass(frozen=True)
 class Schedule:
     """Budgets and cadences of both phases, from the ``pretrain`` and ``finetune`` config sections."""
@@ -51,7 +67,8 @@ class Schedule:
     finetune_frames: int
     """online budget, in env steps"""
     segment_frames: int
-    """env steps per collector segment (whole episodes); checkpoints fall at segment ends"""
+    """env steps per collector segment (whole episodes and whole batches, :func:`segment_frames`);
+    checkpoints fall at segment ends"""
     frames_per_batch: int
     """env steps the collector returns between update rounds"""
     utd_ratio: float
@@ -72,7 +89,7 @@ class Schedule:
             pretrain_log_every=pre["log_every"],
             pretrain_checkpoint_every=pre["checkpoint_every"],
             finetune_frames=fine["frames"],
-            segment_frames=fine["segment_episodes"] * pair.episode_length,
+            segment_frames=segment_frames(fine["segment_episodes"], pair.episode_length, fine["frames_per_batch"]),
             frames_per_batch=fine["frames_per_batch"],
             utd_ratio=fine["utd_ratio"],
             random_frames=fine["random_frames"] if algo["random_frames"] is None else algo["random_frames"],

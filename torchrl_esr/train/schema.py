@@ -326,7 +326,8 @@ class FinetuneConfig:
     frames_per_batch: int = MISSING
     """env steps collected between update rounds"""
     segment_episodes: int = MISSING
-    """episodes per collector segment; checkpoints fall at segment ends"""
+    """episodes per collector segment, at least; rounded up to whole collector batches where the episode
+    length asks for it (AntMaze umaze's 700 steps, Jaco's 250); checkpoints fall at segment ends"""
     utd_ratio: float = MISSING
     """gradient updates per collected env step (update-to-data ratio)"""
     random_frames: int = MISSING

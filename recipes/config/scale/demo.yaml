@@ -25,7 +25,7 @@ finetune:
   data: auto             # auto | online | relabeled | symmetric
   frames: 14000          # reacher's ESR starts reaching bottom_left after ~8k frames (6k showed no transfer)
   frames_per_batch: 250
-  segment_episodes: 2    # checkpoints at the end of every segment of whole episodes
+  segment_episodes: 2    # checkpoints at the end of every segment of whole episodes (rounded up to whole batches: AntMaze umaze 5)
   utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
   random_frames: 0
   batch_size: 128

@@ -29,7 +29,7 @@ pretrain:
 finetune:
   data: auto
   frames: 50000
-  frames_per_batch: 500    # divides a segment of every pair (Jaco episodes are 250 steps)
+  frames_per_batch: 500    # divides a segment of every pair but AntMaze umaze (700-step episodes: segments of 5)
   segment_episodes: 2
   utd_ratio: 0.5          # the paper: 1; halved for CPU time, alike for every method
   random_frames: 0

@@ -24,6 +24,7 @@ from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.train.config import check_config
 from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 from torchrl_esr.train.shared_pretraining import pretraining_key
 
@@ -93,6 +94,16 @@ def test_every_grid_point_gets_its_own_folder(experiment):
     # settings that do not change the experiment do not change the folder
     first = as_strings(experiment, points[0])
     assert sweep_folder([*first, "resume=auto", "progress=false", "threads=2"]) == folder(points[0])
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_grid_point_passes_the_start_up_checks(experiment):
+    # Seeds aside, every combination of the axes is composed and checked as its run would check it.
+    axes = [axis for axis in grid_axes(experiment) if axis[0].key_or_group != "seed"]
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        for point in itertools.product(*axes):
+            overrides = [*as_strings(experiment, list(point)), "shared_pretraining=null"]  # a Hydra path otherwise
+            check_config(OmegaConf.to_container(compose(config_name="esr_o2o", overrides=overrides), resolve=True))
 
 
 def resolved(experiment: str, *overrides: str) -> dict:

@@ -56,6 +56,7 @@ REJECTED = [
     ("network.actor_cells=[-4]", "network.actor_cells must be a list of layer widths"),
     ("env.reward_shift=nan", "env.reward_shift: NaN or infinite. Fix: give a finite number"),
     ("algo.lr=inf", "algo.lr: NaN or infinite"),
+    ("dataset.level=mediumreplay", "dataset.level='mediumreplay' is not a level of the reacher datasets"),
     ("finetune.eval_every=300", "eval_every must be a multiple of finetune.frames_per_batch"),
 ]
 

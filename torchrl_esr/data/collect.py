@@ -111,8 +111,19 @@ def dataset_id(family: str, task: str, level: str, version: int = 0, namespace: 
 
 def project_level(family: str, level: str) -> str:
     """The level of ``family``'s collected dataset: ``level`` (one of :data:`LEVELS`) for DMC
-    families, ``scripted`` for Meta-World, whose scripted policy gives its one level."""
-    return SCRIPTED_LEVEL if family == "metaworld" else level
+    families, ``scripted`` for Meta-World, whose scripted policy gives its one level.
+
+    Raises:
+        ConfigError: ``level`` is not one of :data:`LEVELS` for a DMC family.
+    """
+    if family == "metaworld":
+        return SCRIPTED_LEVEL
+    if family in DMC_FAMILIES and level not in LEVELS:
+        raise ConfigError(
+            f"dataset.level={level!r} is not a level of the {family} datasets this project collects. "
+            f"Fix: choose one of {', '.join(LEVELS)} (the paper's main level is medium-replay)."
+        )
+    return level
 
 
 def random_transitions(family: str, task: str, episodes: int, seed: int = 0) -> TensorDict:

@@ -7,6 +7,7 @@ import math
 from collections.abc import Mapping
 
 from torchrl_esr.data.buffers import FINETUNE_MODES
+from torchrl_esr.data.collect import project_level
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import TaskPair, get_task_pair
 from torchrl_esr.envs.registry import DMC_FAMILIES
@@ -160,6 +161,10 @@ def check_config(cfg: Mapping) -> TaskPair:
                 "a list of layer widths, each >= 1",
                 f"give widths of 1 or more, e.g. network.{name}=[256,256] ([] for no hidden layer)",
             )
+
+    dataset = cfg.get("dataset") or {}
+    if dataset.get("kind") == "project" and not dataset.get("source") and "level" in dataset:
+        project_level(pair.family, dataset["level"])  # a typo is refused before any collection
 
     finetune = cfg.get("finetune", {})
     if {"eval_every", "frames_per_batch"} <= set(finetune) and finetune["eval_every"] % finetune["frames_per_batch"]:

@@ -49,6 +49,7 @@ REJECTED = [
     ("algo=iql algo.temperature=-1", "algo.temperature must be > 0"),
     ("algo=cql algo.min_q_weight=-1", "algo.min_q_weight must be >= 0"),
     ("algo=td3bc algo.policy_delay=0", "algo.policy_delay must be >= 1"),
+    ("algo=proto algo.tau_on_end=-0.1", "algo.tau_on_end must be >= 0"),
     ("algo.target_entropy=high", "algo.target_entropy must be auto \\(-\\|A\\|\\), auto_half"),
     ("algo.finetune_data=offline", "algo.finetune_data must be null or one of online, relabeled, symmetric"),
     ("finetune.data=offline", "finetune.data must be one of auto, online, relabeled, symmetric"),

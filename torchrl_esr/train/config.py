@@ -39,16 +39,16 @@ ALGO_RANGES = {
     "optimism_beta": (lambda v: v >= 0, ">= 0"),
     "expectile": (lambda v: 0 < v < 1, "in (0, 1)"),
     "temperature": (lambda v: v > 0, "> 0"),
-    "inv_temperature": (lambda v: v > 0, "> 0"),
+    "inv_temperature": (lambda v: v >= 0, ">= 0"),  # PEX: 0 chooses between the policies uniformly
     "cql_temperature": (lambda v: v > 0, "> 0"),
     "awac_lambda": (lambda v: v > 0, "> 0"),
     "max_weight": (lambda v: v > 0, "> 0"),
-    "alpha": (lambda v: v > 0, "> 0"),  # TD3+BC's
+    "alpha": (lambda v: v >= 0, ">= 0"),  # TD3+BC's: 0 is behaviour cloning alone
     "policy_noise": (lambda v: v >= 0, ">= 0"),
     "noise_clip": (lambda v: v >= 0, ">= 0"),
     "exploration_std": (lambda v: v >= 0, ">= 0"),
-    "tau_on_start": (lambda v: 0 < v <= 1, "in (0, 1]"),
-    "tau_on_end": (lambda v: 0 < v <= 1, "in (0, 1]"),
+    "tau_on_start": (lambda v: v >= 0, ">= 0"),  # PROTO's trust-region weight, not a Polyak rate
+    "tau_on_end": (lambda v: v >= 0, ">= 0"),
     "tau_on_steps": (lambda v: v >= 0, ">= 0"),
     "policy_delay": (lambda v: v >= 1, ">= 1"),
     "num_random": (lambda v: v >= 1, ">= 1"),

@@ -145,6 +145,16 @@ def test_esr_plus_runs_right_after_esr_whose_pre_training_it_shares(experiment):
     assert pretraining_key(esr, threads=1) == pretraining_key(plus, threads=1)
 
 
+def test_the_psi_online_diagnostic_is_the_claims_esr_with_psi_trained_and_shares_its_pre_training():
+    claim = resolved("claim", "algo=esr", "seed=3")
+    diagnostic = resolved("claim_sr_online", "algo=esr_sr_online", "seed=3")
+    assert pretraining_key(claim, threads=1) == pretraining_key(diagnostic, threads=1)
+    changed = config_differences(claim, diagnostic, ignore=RESUMABLE_CHANGES)
+    assert changed == ["algo.finetune_sr: False -> True", "algo.name: 'esr' -> 'esr_sr_online'"]
+    shared = yaml.safe_load((CONFIG_DIR / "experiment" / "claim_sr_online.yaml").read_text())["shared_pretraining"]
+    assert shared == "${hydra:sweep.dir}/../claim/.pretrained"  # the claim grid's published pre-trainings
+
+
 def test_an_axis_narrowed_on_the_command_line_runs_a_subset_of_the_grid_in_its_order():
     # docs/grids.md, "Some rows first": `-m experiment=exploration_compare algo=esr,esr_plus,rlpd,sac`
     # replaces the config's algo axis where it stands (seed by seed), so its points are the full

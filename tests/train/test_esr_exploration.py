@@ -216,6 +216,22 @@ def test_a_carried_optimiser_forgets_the_state_of_what_was_reset():
     assert all(p in optimizer.state for p in agent.loss.qvalue_network_params.values(True, True))
 
 
+# ------------------------------------------------------------------ psi trained online (section 2.10)
+def test_finetune_sr_keeps_psi_learning_online_where_the_default_freezes_it():
+    frozen, learning = make_agent(), make_agent(finetune_sr=True)
+    for agent in (frozen, learning):
+        pretrain(agent)
+        agent.start_finetuning()
+    psi_before = snapshot(learning.loss.sf_network_params)
+    optimised = {id(p) for group in learning.optimizer.param_groups for p in group["params"]}
+    assert all(id(p) in optimised for p in learning.loss.sf_network_params.values(True, True))
+    assert not any(p.requires_grad for p in frozen.loss.sf_network_params.values(True, True))
+    metrics = learning.update(make_batch(seed=11))
+    assert metrics["loss_sr"] > 0 and frozen.update(make_batch(seed=11))["loss_sr"] == 0
+    moved = [not torch.equal(psi_before[k], v) for k, v in learning.loss.sf_network_params.items(True, True)]
+    assert all(moved)
+
+
 # ------------------------------------------------------------------ checkpoint / resume
 OPTIONS = {"reset_alpha": True, "reinit_actor": True, "reinit_qvalue": True, "optimism_beta": 1.0}
 

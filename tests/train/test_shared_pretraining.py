@@ -23,8 +23,8 @@ def test_runs_that_differ_only_online_share_a_key_and_others_do_not():
     base = pretraining_key(composed("algo=esr"), threads=1)
     for online_only in (
         "algo=esr_alpha_reset", "algo=esr_optimistic", "algo=esr_reinit", "algo=esr_relabeled",
-        "algo=esr_relabeled_explore", "finetune.frames=999", "finetune.eval_every=500", "resume=true",
-        "run_dir=elsewhere", "shared_pretraining=somewhere", "logger.extra=tensorboard",
+        "algo=esr_relabeled_explore", "algo=esr_sr_online", "finetune.frames=999", "finetune.eval_every=500",
+        "resume=true", "run_dir=elsewhere", "shared_pretraining=somewhere", "logger.extra=tensorboard",
     ):  # fmt: skip
         assert pretraining_key(composed(online_only), threads=1) == base, online_only
     for offline in (

@@ -136,6 +136,9 @@ class ESRAgent(LossAgent):
         reinit_actor, reinit_qvalue: at the switch, re-initialise the actor and/or the Q heads (and
             their targets) while psi keeps its pre-trained weights (``docs/method.md`` section 2.9).
             A carried optimiser drops the state of whatever was reset.
+        finetune_sr: keep training psi online, on the new experience, instead of freezing it at the
+            switch. The paper fixes psi (Algorithm 2) and names training it online as future work
+            (Sec. 7); here it is a diagnostic of what the frozen psi costs (``docs/method.md`` section 2.10).
         **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options; with ``optimism_beta`` > 0 the
             actor turns optimistic at the switch, and every online update advances beta's schedule.
     """
@@ -155,6 +158,7 @@ class ESRAgent(LossAgent):
         reset_alpha: bool = False,
         reinit_actor: bool = False,
         reinit_qvalue: bool = False,
+        finetune_sr: bool = False,
         **loss_kwargs,
     ):
         loss_kwargs.setdefault("head_inputs", networks.head_inputs)
@@ -166,6 +170,7 @@ class ESRAgent(LossAgent):
         self.carry_optimizer_state = carry_optimizer_state
         self.reset_alpha = reset_alpha
         self.reinit_actor, self.reinit_qvalue = reinit_actor, reinit_qvalue
+        self.finetune_sr = finetune_sr
         super().__init__(loss, networks.actor, lr=lr, tau=tau, compile=compile)
         self.networks = networks
 
@@ -207,11 +212,12 @@ class ESRAgent(LossAgent):
         return metrics
 
     def start_finetuning(self) -> None:
-        """Freeze psi and switch the behaviour-cloning term off: the paper adds BC to the AntMaze
-        actor for pre-training on the dataset, and the authors' released code trains online without it.
-        Then the exploration options of ``docs/method.md`` section 2.9, those that are on."""
+        """Freeze psi (unless ``finetune_sr``) and switch the behaviour-cloning term off: the paper adds
+        BC to the AntMaze actor for pre-training on the dataset, and the authors' released code trains
+        online without it. Then the exploration options of ``docs/method.md`` section 2.9, those that are on."""
         loss = self.loss
-        loss.freeze_successor_features()
+        if not self.finetune_sr:
+            loss.freeze_successor_features()
         loss.bc_coef = 0.0
         reset = loss.reinitialize(actor=self.reinit_actor, qvalue=self.reinit_qvalue)
         if self.reset_alpha:
@@ -271,6 +277,7 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
         reset_alpha=algo["reset_alpha"],
         reinit_actor=algo["reinit_actor"],
         reinit_qvalue=algo["reinit_qvalue"],
+        finetune_sr=algo["finetune_sr"],
         optimism_beta=algo["optimism_beta"],
         optimism_updates=algo["optimism_updates"],
     )

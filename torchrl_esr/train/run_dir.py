@@ -52,6 +52,7 @@ ADDED_SETTINGS = {
     "algo.agent": None,
     "algo.finetune_data": None,
     "algo.random_frames": None,
+    "algo.finetune_sr": False,
 }
 _ABSENT = "<missing>"
 

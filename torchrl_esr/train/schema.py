@@ -109,6 +109,8 @@ class ESRConfig(AlgoConfig):
     """beta_0 > 0: online, the actor maximises mean_k Q_k + beta_t std_k Q_k (0: min_k Q_k)"""
     optimism_updates: int | None = None
     """online updates over which beta_t anneals linearly to 0; ``null``: beta_t stays ``optimism_beta``"""
+    finetune_sr: bool = MISSING
+    """keep training psi online instead of freezing it at the switch (the paper freezes it)"""
 
 
 @dataclass

@@ -48,6 +48,7 @@ FINETUNING_ONLY_ALGO_SETTINGS = frozenset(
         "reinit_qvalue",
         "optimism_beta",
         "optimism_updates",
+        "finetune_sr",
     }
 )
 """Algo settings that act only from the switch to fine-tuning on."""

@@ -27,6 +27,7 @@ reinit_actor: false      # true: a fresh actor at the switch (psi kept)
 reinit_qvalue: false     # true: fresh Q heads (and targets) at the switch (psi kept)
 optimism_beta: 0.0       # > 0: online, the actor maximises mean_k Q_k + beta_t std_k Q_k
 optimism_updates: null   # beta_t anneals linearly to 0 over this many online updates (null: stays beta)
+finetune_sr: false       # true: psi keeps training online instead of being frozen (docs/method.md section 2.10)
 lr: 3.0e-4
 tau: 0.005
 gamma: 0.99

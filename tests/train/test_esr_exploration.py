@@ -233,7 +233,7 @@ def test_finetune_sr_keeps_psi_learning_online_where_the_default_freezes_it():
 
 
 # ------------------------------------------------------------------ checkpoint / resume
-OPTIONS = {"reset_alpha": True, "reinit_actor": True, "reinit_qvalue": True, "optimism_beta": 1.0}
+OPTIONS = {"reset_alpha": True, "reinit_actor": True, "reinit_qvalue": True, "optimism_beta": 1.0, "finetune_sr": True}
 
 
 def test_a_checkpoint_restores_every_option_state(tmp_path):

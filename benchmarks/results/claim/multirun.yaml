@@ -6,7 +6,7 @@ hydra:
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
-    n_jobs: 1
+    n_jobs: 2
     backend: null
     prefer: processes
     require: null
@@ -120,16 +120,15 @@ hydra:
   overrides:
     hydra:
     - hydra/launcher=local
-    - hydra.launcher.n_jobs=1
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
     - experiment=claim
     - threads=1
-    - algo=esr,esr_plus,iql,pex,rlpd,sac
   job:
     name: esr_o2o
     chdir: false
-    override_dirname: algo=esr,esr_plus,iql,pex,rlpd,sac
+    override_dirname: ''
     id: ???
     num: ???
     config_name: esr_o2o

@@ -1,0 +1,5 @@
+- seed=4
+- algo=sac
+- env=walker_run_jump
+- experiment=claim
+- threads=1

@@ -11,7 +11,7 @@ sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/repor
   method (IQM [95% stratified-bootstrap CI] over seeds), the same for the area under the online
   curve, the probability of improvement of every ESR row over every other method (of the final
   score and of the area), the learning curves, the finished runs one by one, and every missing,
-  running or failed grid point;
+  running, stopped or failed grid point;
 - ``report.json``: the same numbers, every grid point with its status, the curves' IQM and CI;
 - ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals, and
   ``curves/all_shared.png`` with every pair and level pooled (IQM over the (pair, seed) runs);
@@ -24,7 +24,7 @@ grid points by status and about how long the rest will take (:mod:`torchrl_esr.r
     python recipes/report.py multirun/exploration_compare --status
 
 Exit status: 0, or with ``--strict`` 1 when some grid point has not finished.
-See :mod:`torchrl_esr.report.sweep` for what counts as missing, running and failed.
+See :mod:`torchrl_esr.report.sweep` for what counts as missing, running, stopped and failed.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import yaml
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
 from torchrl_esr.report.selection import select_variant
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
-from torchrl_esr.report.sweep import MULTIRUN_FILE, scan_sweep, write_sweep_report
+from torchrl_esr.report.sweep import MULTIRUN_FILE, UNFINISHED, scan_sweep, write_sweep_report
 from torchrl_esr.third_party import quiet_console
 
 
@@ -141,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs; "
         + ", ".join(f"{n} {status}" for status, n in counts.items())
     )
-    unfinished = counts["missing"] + counts["running"] + counts["failed"]
+    unfinished = sum(counts[status] for status in UNFINISHED)
     return 1 if args.strict and unfinished else 0
 
 

@@ -359,13 +359,14 @@ def test_a_tiny_grid_runs_in_parallel_once_and_reports(minari_root, tmp_path):
     assert again.returncode == 0 and again.stdout.count("already finished") == 4
     assert [path.stat().st_mtime_ns for path in summaries] == stamps  # nothing trained, nothing rewritten
 
-    (sweep / "algo=sac,seed=1" / "summary.json").unlink()  # a failed point
+    (sweep / "algo=sac,seed=1" / "summary.json").unlink()  # as if stopped before it wrote its summary
     report = subprocess.run(
         [sys.executable, "recipes/report.py", str(sweep)], cwd=REPO, capture_output=True, text=True, timeout=300
     )
     assert report.returncode == 0, report.stderr[-3000:]
     text = (sweep / "report" / "report.md").read_text()
-    assert "failed" in text.lower() and "seed 1" in text.replace("seed=1", "seed 1")
+    stopped = text.split("### Stopped (1)")[1].split("###")[0]
+    assert "seed=1" in stopped and "resumes it" in stopped
 
 
 @pytest.mark.slow

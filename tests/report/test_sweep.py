@@ -20,6 +20,7 @@ from torchrl_esr.envs import get_task_pair
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
 from torchrl_esr.report.sweep import (
     ALL_SHARED,
+    CHECKPOINT_DIR_NAME,
     ERROR_NAME,
     LOCK_NAME,
     expected_points,
@@ -104,7 +105,7 @@ def write_multirun(sweep: Path, task: list[str], params: dict | None = None) -> 
 
 @pytest.fixture
 def sweep_dir(tmp_path) -> Iterator[Path]:
-    """Grid reacher x {esr, sac} x seeds 0-3: esr all finished; sac 0 finished, 1 running, 2 failed, 3 missing."""
+    """Grid reacher x {esr, sac} x seeds 0-3: esr all finished; sac 0 finished, 1 running, 2 stopped, 3 missing."""
     sweep = tmp_path / "sweep"
     sweep.mkdir()
     write_multirun(sweep, ["env=reacher", "algo=esr,sac", "seed=range(0,4)"])
@@ -112,7 +113,7 @@ def sweep_dir(tmp_path) -> Iterator[Path]:
         write_job(sweep, "esr", seed, result=summary("esr", seed, ESR_OFFLINE[seed], ESR_CURVES[seed]))
     write_job(sweep, "sac", 0, result=summary("sac", 0, None, SAC_CURVE))
     running = write_job(sweep, "sac", 1, lock_pid=os.getpid())
-    write_job(sweep, "sac", 2, lock_pid=os.getpid())  # a lock file nobody holds: the run died
+    write_job(sweep, "sac", 2, lock_pid=os.getpid())  # a lock file nobody holds and no error: the run was killed
     with (running / ".lock").open("a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held, as a live RunDirectory holds it
         yield sweep
@@ -129,7 +130,7 @@ def test_every_grid_point_gets_its_status(sweep_dir):
         **{("esr", seed): "finished" for seed in range(4)},
         ("sac", 0): "finished",
         ("sac", 1): "running",
-        ("sac", 2): "failed",
+        ("sac", 2): "stopped",
         ("sac", 3): "missing",
     }
     assert {r.point.level for r in sweep.records} == {LEVEL}
@@ -146,7 +147,7 @@ def test_without_multirun_yaml_the_grid_is_inferred_from_the_folders(sweep_dir):
     sweep = scan_sweep(sweep_dir)
     assert sweep.expected_from == "folders"
     assert statuses(sweep)[("sac", 3)] == "missing"  # esr ran seed 3, so sac should have
-    assert statuses(sweep)[("sac", 2)] == "failed"
+    assert statuses(sweep)[("sac", 2)] == "stopped"
 
 
 def test_report_tables_hold_the_hand_computed_iqm(sweep_dir, tmp_path):
@@ -167,19 +168,20 @@ def test_report_tables_hold_the_hand_computed_iqm(sweep_dir, tmp_path):
     assert (improvement["runs_x"], improvement["runs_y"]) == (4, 1)
 
 
-def test_report_lists_missing_running_and_failed_points_and_writes_its_files(sweep_dir, tmp_path):
+def test_report_lists_missing_running_and_stopped_points_and_writes_its_files(sweep_dir, tmp_path):
     out = tmp_path / "out"
     (out / "curves").mkdir(parents=True)
     (out / "curves" / "reacher__another-level.png").write_bytes(b"an earlier report's cell")
     text, data = write_sweep_report(scan_sweep(sweep_dir), out, reps=REPS)
     assert [p.name for p in (out / "curves").iterdir()] == [Path(data["curves"][CELL]["png"]).name]
     not_finished = text.split("## Runs not in the tables")[1]
-    for status, seed in (("Missing", 3), ("Running", 1), ("Failed", 2)):
+    assert "### Failed (0)" in not_finished
+    for status, seed in (("Missing", 3), ("Running", 1), ("Stopped", 2)):
         section = not_finished.split(f"### {status} (1)")[1].split("###")[0]
         assert f"env=reacher algo=sac level={LEVEL} seed={seed}" in section
-    assert data["counts"] == {"finished": 5, "running": 1, "failed": 1, "missing": 1}
+    assert data["counts"] == {"finished": 5, "running": 1, "stopped": 1, "failed": 0, "missing": 1}
     points = {(p["algo"], p["seed"]): p["status"] for p in data["points"]}
-    assert points[("sac", 3)] == "missing" and points[("sac", 2)] == "failed"
+    assert points[("sac", 3)] == "missing" and points[("sac", 2)] == "stopped"
     assert (out / "report.md").read_text() == text
     assert json.loads((out / "report.json").read_text())["counts"] == data["counts"]
     png = out / data["curves"][CELL]["png"]
@@ -246,6 +248,22 @@ def test_a_failed_run_shows_the_last_line_of_its_error_file(tmp_path):
     assert record.status == "failed"
     assert record.note.endswith("error.txt: RuntimeError: Error(s) in loading state_dict for ESRLoss")
     assert (ERROR_NAME, LOCK_NAME) == (run_dir.ERROR_FILE, run_dir.LOCK_FILE)  # the names the runs write
+
+
+def test_a_run_killed_without_an_error_is_stopped_and_says_where_the_grid_resumes_it(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=sac", "seed=0,1"])
+    fresh = write_job(sweep, "sac", 0)  # killed before its first checkpoint
+    resumable = write_job(sweep, "sac", 1)
+    (resumable / CHECKPOINT_DIR_NAME / "checkpoint-000000000000").mkdir(parents=True)
+    records = {r.point.seed: r for r in scan_sweep(sweep).records}
+    assert [records[seed].status for seed in (0, 1)] == ["stopped", "stopped"]
+    assert records[0].note.endswith("resumes it from the start (no checkpoint yet)")
+    assert records[1].note.endswith("resumes it from its last checkpoint")
+    (fresh / ERROR_NAME).write_text("--- 2026-12-18 12:00:00, pid 1\nTraceback ...\nValueError: NaN in the batch\n")
+    assert scan_sweep(sweep).records[0].status == "failed"  # an error recorded: failed, not stopped
+    assert CHECKPOINT_DIR_NAME == run_dir.CHECKPOINT_DIR  # the name the runs write
 
 
 def test_the_probability_of_improvement_is_given_for_the_final_score_and_for_the_area(tmp_path):
@@ -336,32 +354,33 @@ def timed(algo: str, seed: int, seconds: float) -> dict:
 @pytest.fixture
 def timed_grid(tmp_path) -> Path:
     """reacher x {esr, sac, iql} x seeds 0-3: esr 3 finished (600, 900, 2400 s), 1 missing; sac 1 finished
-    (120 s), 1 failed, 2 missing; iql nothing finished."""
+    (120 s), 1 stopped, 2 missing; iql nothing finished."""
     sweep = tmp_path / "sweep"
     sweep.mkdir()
     write_multirun(sweep, ["env=reacher", "algo=esr,sac,iql", "seed=range(0,4)"])
     for seed, seconds in enumerate((600.0, 900.0, 2400.0)):
         write_job(sweep, "esr", seed, result=timed("esr", seed, seconds))
     write_job(sweep, "sac", 0, result=timed("sac", 0, 120.0))
-    write_job(sweep, "sac", 1)  # a folder without a summary and without a live lock: failed
+    write_job(sweep, "sac", 1)  # a begun run without a summary, a live lock or an error: stopped
     return sweep
 
 
 def test_each_method_is_counted_by_status_and_timed_by_its_median_run(timed_grid):
     progress = {row.method: row for row in grid_progress(scan_sweep(timed_grid))}
-    assert progress["esr"].counts == {"finished": 3, "running": 0, "failed": 0, "missing": 1}
-    assert progress["sac"].counts == {"finished": 1, "running": 0, "failed": 1, "missing": 2}
-    assert progress["iql"].counts == {"finished": 0, "running": 0, "failed": 0, "missing": 4}
+    assert progress["esr"].counts == {"finished": 3, "running": 0, "stopped": 0, "failed": 0, "missing": 1}
+    assert progress["sac"].counts == {"finished": 1, "running": 0, "stopped": 1, "failed": 0, "missing": 2}
+    assert progress["iql"].counts == {"finished": 0, "running": 0, "stopped": 0, "failed": 0, "missing": 4}
     assert progress["esr"].run_seconds == 900.0  # the median of 600, 900, 2400
     assert progress["esr"].seconds_left == 900.0
-    assert progress["sac"].seconds_left == 3 * 120.0  # the failed point runs again
+    assert progress["sac"].seconds_left == 3 * 120.0  # the stopped point counts as a whole run
     assert progress["iql"].run_seconds is None and progress["iql"].seconds_left is None
 
 
 def test_the_estimate_divides_by_the_jobs_at_once_and_names_the_untimed_methods(timed_grid):
     text = format_progress(grid_progress(scan_sweep(timed_grid)), jobs=2)
-    assert "| esr | 3 | 0 | 0 | 1 | 15 min | 15 min |" in text
-    assert "| iql | 0 | 0 | 0 | 4 | — | unknown (no finished run) |" in text
+    assert "| method | finished | running | stopped | failed | missing | median run" in text
+    assert "| esr | 3 | 0 | 0 | 0 | 1 | 15 min | 15 min |" in text
+    assert "| iql | 0 | 0 | 0 | 0 | 4 | — | unknown (no finished run) |" in text
     # (900 + 360) s = 21 min of process time, 10.5 min at 2 jobs
     assert text.endswith(
         "4 of 12 grid points finished; about 21 min of process time left, 10 min at 2 jobs at once, "
@@ -406,6 +425,6 @@ def test_the_command_line_prints_the_status_and_writes_nothing(timed_grid, capsy
     before = sorted(timed_grid.rglob("*"))
     assert script.main([str(timed_grid), "--status", "--jobs", "3"]) == 0
     out = capsys.readouterr().out
-    assert "at 3 jobs at once" in out and "| sac | 1 | 0 | 1 | 2 | 2 min | 6 min |" in out
+    assert "at 3 jobs at once" in out and "| sac | 1 | 0 | 1 | 0 | 2 | 2 min | 6 min |" in out
     assert sorted(timed_grid.rglob("*")) == before
     assert script.main([str(timed_grid), "--status", "--jobs", "0"]) == 2

@@ -4,7 +4,7 @@
 
 The estimate is each method's median ``process_seconds`` over its finished runs (the recipe's own
 process time, summed over resumes, ``summary.json``) times the method's grid points still to run
-(running, failed and missing), divided by the number of jobs running at once. It is an upper
+(running, stopped, failed and missing), divided by the number of jobs running at once. It is an upper
 bound in one way (a running point counts as a whole run) and blind in another (a method with no
 finished run yet has no time, and is named as such); it assumes the remaining runs run on the
 same machine at the same load as the finished ones.
@@ -17,11 +17,9 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from torchrl_esr.report.sweep import STATUSES, Sweep
+from torchrl_esr.report.sweep import STATUSES, UNFINISHED, Sweep
 
 __all__ = ["MethodProgress", "format_progress", "grid_progress", "launcher_jobs"]
-
-LEFT = ("running", "failed", "missing")  # what the same grid command still runs
 
 
 @dataclass(frozen=True)
@@ -34,7 +32,7 @@ class MethodProgress:
 
     @property
     def left(self) -> int:
-        return sum(self.counts[status] for status in LEFT)
+        return sum(self.counts[status] for status in UNFINISHED)
 
     @property
     def seconds_left(self) -> float | None:
@@ -83,8 +81,8 @@ def format_progress(progress: Sequence[MethodProgress], jobs: int) -> str:
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1; got {jobs}")
     lines = [
-        "| method | finished | running | failed | missing | median run (process time) | left (process time) |",
-        "|---|---|---|---|---|---|---|",
+        "| method | " + " | ".join(STATUSES) + " | median run (process time) | left (process time) |",
+        "|---|" + "---|" * len(STATUSES) + "---|---|",
     ]
     for row in progress:
         run = "—" if row.run_seconds is None else _hours(row.run_seconds)

@@ -13,7 +13,12 @@ Every point has a status:
 - ``running``: no ``summary.json`` and a ``.lock`` file held by a live process (an ``fcntl``
   lock on it, as :class:`~torchrl_esr.train.run_dir.RunDirectory` takes; a live pid written in
   it where the file system has no flock). Locks are seen from this host only;
-- ``failed``: no ``summary.json`` (or an unusable one) and no live lock;
+- ``stopped``: a begun run (``config.yaml``) with no ``summary.json``, no live lock and no
+  ``error.txt``: it was interrupted or killed (a session or job that ended, Ctrl-C) and recorded
+  no error; the same grid command resumes it (the note says whether from a checkpoint);
+- ``failed``: an unusable ``summary.json``; or, with no summary and no live lock, an
+  ``error.txt`` (the recipe's traceback of an exception) or no ``config.yaml`` (the job was
+  refused at start-up, which the grid's log says);
 - ``missing``: an expected point without a folder. The expected points are the product of the
   swept values of ``multirun.yaml`` (``hydra.overrides.task`` and ``hydra.sweeper.params``; a
   key not swept takes its single override or the sweep's base config). Without
@@ -74,12 +79,14 @@ __all__ = [
     "write_sweep_report",
 ]
 
-STATUSES = ("finished", "running", "failed", "missing")
+STATUSES = ("finished", "running", "stopped", "failed", "missing")
+UNFINISHED = ("running", "stopped", "failed", "missing")  # what the same grid command still runs
 METRICS = ("score", "return")  # the first one an evaluation has is the run's score
 # run-folder files that torchrl_esr.train.run_dir writes (named here, not imported: the report reads
 # folders without the training stack; tests/report/test_sweep.py checks that the names agree)
 LOCK_NAME = ".lock"
 ERROR_NAME = "error.txt"
+CHECKPOINT_DIR_NAME = "checkpoints"
 MULTIRUN_FILE = "multirun.yaml"
 HYDRA_DIR = ".hydra"
 NO_DATASET = "none"  # dataset.kind of a run without offline data (torchrl_esr.data); its level is reported as this
@@ -350,10 +357,20 @@ def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults:
     logs = sorted(run.glob("*.log"))
     note = "no summary.json and no live lock" + (f"; log: {logs[0].name}" if logs else "")
     if (run / ERROR_NAME).is_file():
+        status = "failed"
         note += f"; {ERROR_NAME}: {_last_error(run / ERROR_NAME)}"
+    elif elsewhere is not None:  # refused at start-up (the refusal is in the grid's log), or run elsewhere
+        status = "failed"
+    else:
+        status = "stopped"
+        checkpoints = run / CHECKPOINT_DIR_NAME
+        has_checkpoint = checkpoints.is_dir() and any(checkpoints.iterdir())
+        note += "; no error recorded: the same grid command resumes it " + (
+            "from its last checkpoint" if has_checkpoint else "from the start (no checkpoint yet)"
+        )
     if elsewhere is not None:
         note += f"; {elsewhere}"
-    return RunRecord(point, "failed", run, note=note)
+    return RunRecord(point, status, run, note=note)
 
 
 def _last_error(path: Path) -> str:
@@ -381,7 +398,7 @@ def _run_folders(root: Path, skip: Path | None) -> list[Path]:
     return found
 
 
-_RANK = {"finished": 0, "running": 1, "failed": 2}
+_RANK = {"finished": 0, "running": 1, "stopped": 2, "failed": 3}
 
 
 def scan_sweep(sweep_dir: str | os.PathLike, *, skip: str | os.PathLike | None = None) -> Sweep:
@@ -598,7 +615,7 @@ def _slug(text: str) -> str:
 
 def _status_lines(sweep: Sweep) -> list[str]:
     lines = []
-    for status in ("missing", "running", "failed"):
+    for status in ("missing", "running", "stopped", "failed"):
         records = sweep.by_status(status)
         lines.append(f"### {status.capitalize()} ({len(records)})")
         lines.append("")

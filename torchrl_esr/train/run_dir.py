@@ -41,6 +41,7 @@ RESUMABLE_CHANGES = frozenset(
 )
 LOCK_FILE = ".lock"
 ERROR_FILE = "error.txt"
+CHECKPOINT_DIR = "checkpoints"
 # Settings added to the configs after runs were started, each with the value that behaves as
 # its absence did: a run whose saved config lacks one resumes when the new config holds that value.
 ADDED_SETTINGS = {
@@ -221,7 +222,7 @@ class RunDirectory:
 
     @property
     def checkpoint_dir(self) -> Path:
-        return self.path / "checkpoints"
+        return self.path / CHECKPOINT_DIR
 
     @property
     def pretrained_file(self) -> Path:

@@ -65,6 +65,15 @@ def test_few_seeds_get_a_footnote_and_decimals_apply():
     assert "pex (2 seeds)" in table
     assert "- ¹ IQM of 2 values trims nothing and equals the mean" in table
     assert "IQM over envs" not in table  # one env: no overall row
+    one_seed = score_table({"sac": {"reacher": {"offline": None, "online": [5.0]}}}, reps=REPS)
+    assert "- ¹ IQM of 1 value trims nothing and equals the mean; one seed" in one_seed
+
+
+def test_the_legend_says_what_the_online_number_is():
+    summary = score_summary(RESULTS, reps=REPS)
+    assert "→ online return (on M_j after fine-tuning): IQM [95% CI]" in format_score_table(summary, metric="return")
+    area = format_score_table(summary, online="area (the mean online score)")
+    assert "Offline score (on M_i after pre-training) → area (the mean online score): IQM" in area
 
 
 def test_unequal_seeds_across_envs_give_no_overall_score_and_say_why():

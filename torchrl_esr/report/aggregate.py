@@ -99,10 +99,11 @@ def few_seeds_note(seeds: int, tasks: int) -> str | None:
         spread = "one seed: the interval equals the point and says nothing about seed variance"
     else:
         spread = f"{seeds} seeds: the bootstrap interval understates the uncertainty"
+    values = f"{pooled} value" + ("" if pooled == 1 else "s")
     if trimmed == 0:
-        iqm = f"IQM of {pooled} values trims nothing and equals the mean"
+        iqm = f"IQM of {values} trims nothing and equals the mean"
     else:
-        iqm = f"IQM of {pooled} values trims {trimmed} from each end"
+        iqm = f"IQM of {values} trims {trimmed} from each end"
     return f"{iqm}; {spread}"
 
 

@@ -767,7 +767,7 @@ def write_sweep_report(
             "",
             "## Area under the online curve (online score averaged over the online evaluations)",
             "",
-            format_score_table(area),
+            format_score_table(area, online="area (online score on M_j averaged over the online evaluations)"),
             "",
             "## Probability of improvement of the ESR rows (final online score)",
             "",

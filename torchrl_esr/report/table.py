@@ -167,13 +167,14 @@ def _seeds_label(entry: Mapping) -> str:
     return f"{span} seed" + ("" if counts == [1] else "s")
 
 
-def format_score_table(summary: Mapping, *, decimals: int = 1, metric: str = "score") -> str:
+def format_score_table(summary: Mapping, *, decimals: int = 1, metric: str = "score", online: str | None = None) -> str:
     """Render a :func:`score_summary` as a Markdown table with its legend and footnotes.
 
     Rows are environments (plus "IQM over envs" when there are several), columns are
     algorithms headed with their seed count; a cell reads
     ``offline IQM [low, high] → online IQM [low, high]``, "—" where a phase was not run.
-    ``metric`` names the number in the legend (e.g. "return").
+    ``metric`` names the number in the legend (e.g. "return"); ``online`` says what the online
+    number is where it is not the final one (default: the ``metric`` after fine-tuning).
     """
     footnotes = _Footnotes()
     algos = summary["algos"]
@@ -187,8 +188,9 @@ def format_score_table(summary: Mapping, *, decimals: int = 1, metric: str = "sc
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     lines.append("")
+    online = online or f"online {metric} (on M_j after fine-tuning)"
     lines.append(
-        f"Offline {metric} (on M_i after pre-training) → online {metric} (on M_j after fine-tuning): "
+        f"Offline {metric} (on M_i after pre-training) → {online}: "
         f"IQM [{summary['confidence']:.0%} CI] over seeds, stratified bootstrap with "
         f"{summary['reps']} replications."
     )

@@ -34,6 +34,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import torch
 import yaml
 
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
@@ -90,7 +91,7 @@ def print_status(sweep, jobs: int | None) -> int:
     if jobs < 1:
         print(f"--jobs {jobs}: give the number of runs at once, 1 or more.", file=sys.stderr)
         return 2
-    print(format_progress(grid_progress(sweep), jobs))
+    print(format_progress(grid_progress(sweep, torch.backends.cpu.get_cpu_capability()), jobs))
     return 0
 
 

@@ -376,6 +376,26 @@ def test_each_method_is_counted_by_status_and_timed_by_its_median_run(timed_grid
     assert progress["iql"].run_seconds is None and progress["iql"].seconds_left is None
 
 
+def test_runs_on_several_kinds_of_cpu_are_timed_by_those_of_this_machines_kind(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["env=reacher", "algo=esr,sac", "seed=range(0,4)"])
+    for seed, (seconds, kind) in enumerate(((1000.0, "AVX2"), (1200.0, "AVX2"), (500.0, "AVX512"))):
+        result = timed("esr", seed, seconds)
+        write_job(sweep, "esr", seed, result={**result, "machine": {**result["machine"], "cpu_capability": kind}})
+    result = timed("sac", 0, 100.0)
+    write_job(sweep, "sac", 0, result={**result, "machine": {**result["machine"], "cpu_capability": "AVX2"}})
+    scanned = scan_sweep(sweep)
+    on_avx512 = {row.method: row for row in grid_progress(scanned, "AVX512")}
+    assert (on_avx512["esr"].run_seconds, on_avx512["esr"].timed_on) == (500.0, "AVX512")
+    assert (on_avx512["sac"].run_seconds, on_avx512["sac"].timed_on) == (100.0, None)  # no AVX512 run: all
+    assert "| esr | 3 | 0 | 0 | 0 | 1 | 8 min (its AVX512 runs) | 8 min |" in format_progress(
+        list(on_avx512.values()), jobs=1
+    )
+    assert {row.method: row.run_seconds for row in grid_progress(scanned, "AVX2")}["esr"] == 1100.0
+    assert {row.method: row.run_seconds for row in grid_progress(scanned)}["esr"] == 1000.0  # median of all
+
+
 def test_the_estimate_divides_by_the_jobs_at_once_and_names_the_untimed_methods(timed_grid):
     text = format_progress(grid_progress(scan_sweep(timed_grid)), jobs=2)
     assert "| method | finished | running | stopped | failed | missing | median run" in text

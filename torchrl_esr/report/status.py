@@ -4,10 +4,13 @@
 
 The estimate is each method's median ``process_seconds`` over its finished runs (the recipe's own
 process time, summed over resumes, ``summary.json``) times the method's grid points still to run
-(running, stopped, failed and missing), divided by the number of jobs running at once. It is an upper
+(running, stopped, failed and missing), divided by the number of jobs running at once. Where a
+grid's runs ran on machines of several kinds, the median is taken over the runs whose CPU
+capability (``summary.json``'s ``machine.cpu_capability``, e.g. AVX2 or AVX512: PyTorch's kernels
+differ about twofold between them) is this machine's, when the method has any. It is an upper
 bound in one way (a running point counts as a whole run) and blind in another (a method with no
-finished run yet has no time, and is named as such); it assumes the remaining runs run on the
-same machine at the same load as the finished ones.
+finished run yet has no time, and is named as such); it assumes the remaining runs run at the
+same load as the finished ones.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ class MethodProgress:
     method: str
     counts: Mapping[str, int]  # every status of STATUSES
     run_seconds: float | None  # median over finished runs with a process time; None without any
+    timed_on: str | None = None  # the CPU capability of the runs the median is over; None: all of them
 
     @property
     def left(self) -> int:
@@ -42,24 +46,37 @@ class MethodProgress:
         return None if self.run_seconds is None else self.left * self.run_seconds
 
 
-def grid_progress(sweep: Sweep) -> list[MethodProgress]:
-    """Per method (in the order of the sweep's records), its points by status and its run time."""
+def grid_progress(sweep: Sweep, cpu_capability: str | None = None) -> list[MethodProgress]:
+    """Per method (in the order of the sweep's records), its points by status and its run time.
+
+    With ``cpu_capability`` (this machine's, ``torch.backends.cpu.get_cpu_capability()``), a
+    method's run time is the median over its finished runs of that capability where it has any.
+    """
     counts: dict[str, Counter] = {}
-    seconds: dict[str, list[float]] = {}
+    seconds: dict[str, list[tuple[float, str | None]]] = {}
     for record in sweep.records:
         method = record.point.method
         counts.setdefault(method, Counter())[record.status] += 1
-        process_seconds = (record.summary or {}).get("process_seconds")
-        if record.status == "finished" and process_seconds is not None:
-            seconds.setdefault(method, []).append(float(process_seconds))
-    return [
-        MethodProgress(
-            method,
-            {status: tally[status] for status in STATUSES},
-            statistics.median(seconds[method]) if method in seconds else None,
+        summary = record.summary or {}
+        if record.status == "finished" and summary.get("process_seconds") is not None:
+            capability = (summary.get("machine") or {}).get("cpu_capability")
+            seconds.setdefault(method, []).append((float(summary["process_seconds"]), capability))
+    progress = []
+    for method, tally in counts.items():
+        runs = seconds.get(method, [])
+        here = [t for t, capability in runs if capability is not None and capability == cpu_capability]
+        kinds = {capability for _, capability in runs}
+        timed_on = cpu_capability if here and len(kinds) > 1 else None  # named only where it chose
+        times = here or [t for t, _ in runs]
+        progress.append(
+            MethodProgress(
+                method,
+                {status: tally[status] for status in STATUSES},
+                statistics.median(times) if times else None,
+                timed_on,
+            )
         )
-        for method, tally in counts.items()
-    ]
+    return progress
 
 
 def launcher_jobs(multirun: Mapping | None) -> int:
@@ -86,6 +103,8 @@ def format_progress(progress: Sequence[MethodProgress], jobs: int) -> str:
     ]
     for row in progress:
         run = "—" if row.run_seconds is None else _hours(row.run_seconds)
+        if row.timed_on is not None:
+            run += f" (its {row.timed_on} runs)"
         left = "unknown (no finished run)" if row.seconds_left is None else _hours(row.seconds_left)
         lines.append(f"| {row.method} | " + " | ".join(str(row.counts[s]) for s in STATUSES) + f" | {run} | {left} |")
     total = sum(sum(row.counts.values()) for row in progress)

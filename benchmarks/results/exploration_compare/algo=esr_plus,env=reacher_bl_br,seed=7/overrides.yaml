@@ -1,0 +1,5 @@
+- seed=7
+- algo=esr_plus
+- env=reacher_bl_br
+- experiment=exploration_compare
+- threads=1

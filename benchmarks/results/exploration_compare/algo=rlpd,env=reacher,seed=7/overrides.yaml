@@ -1,0 +1,5 @@
+- seed=7
+- algo=rlpd
+- env=reacher
+- experiment=exploration_compare
+- threads=1

@@ -1,0 +1,82 @@
+env:
+  name: reacher_br_tr
+  backup_entropy: true
+  bc_coef: 0.0
+  reward_shift: 0.0
+  hparams: locomotion
+algo:
+  name: sac
+  agent: null
+  finetune_data: online
+  random_frames: 5000
+  lr: 0.0003
+  tau: 0.005
+  gamma: 0.99
+  alpha_init: 1.0
+  target_entropy: auto
+dataset:
+  kind: project
+  namespace: esr-small
+  level: medium-replay
+  source: null
+  root: null
+  collect_if_missing: true
+  collect_frames: 20000
+  collect_seed: 0
+  drop_invalid: false
+  collect:
+    td3:
+      hidden: 256
+      batch_size: 256
+      init_random_frames: 4000
+      frames_per_batch: 1000
+      lr: 0.0003
+network:
+  num_members: 6
+  sf_cells:
+  - 128
+  - 128
+  head_cells:
+  - 128
+  actor_cells:
+  - 128
+  - 128
+  critic_cells:
+  - 128
+  - 128
+pretrain:
+  steps: 4000
+  batch_size: 256
+  eval_every: 2000
+  log_every: 200
+  checkpoint_every: 2000
+finetune:
+  data: auto
+  frames: 8000
+  frames_per_batch: 500
+  segment_episodes: 2
+  utd_ratio: 1.0
+  random_frames: 0
+  batch_size: 256
+  buffer_size: 1000000
+  eval_every: 1000
+eval:
+  episodes: 5
+logger:
+  extra: null
+  project: torchrl_esr
+  group: null
+  kwargs: {}
+scale_name: small
+paper_budget: null
+seed: 7
+device: cpu
+threads: 1
+compile: false
+progress: false
+run_dir: /work/grid/multirun/exploration_compare/algo=sac,env=reacher_br_tr,seed=7
+resume: null
+pretrained: null
+pretrained_normalization: dataset
+shared_pretraining: multirun/exploration_compare/.pretrained
+experiment_name: exploration_compare

@@ -81,7 +81,8 @@ def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_p
 
     progress = read_progress(latest_checkpoint(run_dir))
     assert progress["phase"] == "done" and progress["online_frames"] == 2000
-    assert read_pretrained(run_dir / "pretrained.pt").identity["env"] == "reacher"
+    identity = read_pretrained(run_dir / "pretrained.pt").identity
+    assert identity["env"]["family"] == "reacher" and identity["env"]["offline_task"] == "top_left"
     assert (run_dir / "learning_curve.png").stat().st_size > 10_000
     assert (run_dir / "config.yaml").exists()
 
@@ -113,6 +114,15 @@ def test_pretrained_skips_the_offline_phase(minari_root, tmp_path):
     first_summary = json.loads((first / "summary.json").read_text())
     assert summary["online"]["evals"] == first_summary["online"]["evals"]
 
+    # any pair with the same offline task fine-tunes it: top_left -> top_right
+    other_target = tmp_path / "other_target"
+    run_recipe(
+        "env=reacher_tl_tr", f"dataset.root={minari_root}", f"run_dir={other_target}",
+        f"pretrained={first / 'pretrained.pt'}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
+    )  # fmt: skip
+    other_summary = json.loads((other_target / "summary.json").read_text())
+    assert other_summary["offline"]["gradient_steps"] == 0 and other_summary["online"]["task"] == "top_right"
+
     # A pretrained.pt that is missing or of other settings is refused before the run folder is written.
     refused = tmp_path / "refused"
     for given, message in [
@@ -134,22 +144,24 @@ def _recipe_process(*overrides):
 
 
 def test_a_shared_pretraining_is_made_once_and_fine_tunes_like_a_run_alone(minari_root, tmp_path):
-    # the consumer: every option at once (relabelled data, alpha reset, the optimistic actor's schedule)
+    # the consumer: another pair with the same M_i, and every option at once (relabelled data, alpha reset,
+    # the optimistic actor's schedule)
     shared = tmp_path / "shared"
-    common = [
-        "env=reacher", f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY,
-    ]  # fmt: skip
-    producer = _recipe_process(*common, "algo=esr", f"run_dir={tmp_path / 'esr'}", f"shared_pretraining={shared}")
+    common = [f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY]
+    producer = _recipe_process(
+        *common, "env=reacher", "algo=esr", f"run_dir={tmp_path / 'esr'}", f"shared_pretraining={shared}"
+    )
     deadline = time.monotonic() + 120
     while not list(shared.glob(".*.lock")) and producer.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)  # until the producer has claimed the share
-    consumer = _recipe_process(
-        *common, "algo=esr_relabeled_explore", f"run_dir={tmp_path / 'shared_run'}", f"shared_pretraining={shared}"
-    )
+    consumer = _recipe_process(  # another M_j from the same M_i (top_left -> top_right)
+        *common, "env=reacher_tl_tr", "algo=esr_relabeled_explore", f"run_dir={tmp_path / 'shared_run'}",
+        f"shared_pretraining={shared}",
+    )  # fmt: skip
     for process in (producer, consumer):
         output = process.communicate(timeout=300)[0]
         assert process.returncode == 0, output[-4000:]
-    run_recipe(*common, "algo=esr_relabeled_explore", f"run_dir={tmp_path / 'alone'}")
+    run_recipe(*common, "env=reacher_tl_tr", "algo=esr_relabeled_explore", f"run_dir={tmp_path / 'alone'}")
 
     summaries = {
         name: json.loads((tmp_path / name / "summary.json").read_text()) for name in ("esr", "shared_run", "alone")

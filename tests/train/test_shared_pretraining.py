@@ -8,7 +8,7 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from torchrl_esr.train.shared_pretraining import SharedPretraining, pretraining_key
+from torchrl_esr.train.shared_pretraining import SharedPretraining, pretraining_env_settings, pretraining_key
 
 CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "recipes" / "config")
 
@@ -25,14 +25,25 @@ def test_runs_that_differ_only_online_share_a_key_and_others_do_not():
         "algo=esr_alpha_reset", "algo=esr_optimistic", "algo=esr_reinit", "algo=esr_relabeled",
         "algo=esr_relabeled_explore", "algo=esr_sr_online", "finetune.frames=999", "finetune.eval_every=500",
         "resume=true", "run_dir=elsewhere", "shared_pretraining=somewhere", "logger.extra=tensorboard",
+        "env=reacher_tl_tr",  # another M_j from the same M_i (top_left)
     ):  # fmt: skip
         assert pretraining_key(composed(online_only), threads=1) == base, online_only
     for offline in (
         "seed=1", "algo.lr=1e-3", "network.num_members=4", "pretrain.steps=10", "pretrain.batch_size=64",
-        "env=reacher_tl_tr", "algo=esr_vanilla", "algo=esr_author", "dataset.level=replay", "eval.episodes=7",
+        "env=reacher_bl_br", "env.bc_coef=0.5", "algo=esr_vanilla", "algo=esr_author", "dataset.level=replay",
+        "eval.episodes=7",
     ):  # fmt: skip
         assert pretraining_key(composed(offline), threads=1) != base, offline
     assert pretraining_key(composed("algo=esr"), threads=2) != base
+
+
+def test_pretraining_sees_the_offline_side_of_a_pair():
+    names = ("reacher", "reacher_tl_tr", "reacher_bl_br")
+    reacher, same_offline, other_offline = (pretraining_env_settings(composed(f"env={name}")["env"]) for name in names)
+    assert reacher == same_offline
+    assert reacher["family"] == "reacher" and reacher["offline_task"] == "top_left" and "name" not in reacher
+    assert other_offline["offline_task"] == "bottom_left"
+    assert pretraining_env_settings(composed("env=reacher", "env.reward_shift=-1")["env"])["reward_shift"] == -1
 
 
 def test_a_share_is_folder_and_key_and_only_where_asked():

@@ -5,7 +5,7 @@ The file is one :func:`torch.save` dict of tensors and plain values, read back w
 
 - ``format``: :data:`FORMAT`;
 - ``modules``: name -> ``state_dict`` of the agent's modules;
-- ``identity``: the settings that shape the networks (env pair, algorithm, network);
+- ``identity``: the settings that shape the networks (the env pair's offline side, algorithm, network);
 - ``dataset_id``, ``obs_mean``, ``obs_std``: the dataset it was pre-trained on and the
   observation statistics that normalised that dataset and the envs;
 - ``sha256``: a checksum of all the entries above, checked on every read, so that a

@@ -21,7 +21,7 @@ from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.pretrained import check_pretrained, load_pretrained, read_pretrained, save_pretrained
 from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.seeding import job_threads
-from torchrl_esr.train.shared_pretraining import pretraining_algo_settings
+from torchrl_esr.train.shared_pretraining import pretraining_algo_settings, pretraining_env_settings
 
 __all__ = ["PretrainedIO", "open_run", "pretrained_io", "run_dataset"]
 
@@ -77,7 +77,8 @@ class PretrainedIO:
 def pretrained_io(agent: Agent, dataset: OfflineDataset, config: Mapping) -> PretrainedIO:
     """The :class:`PretrainedIO` of ``agent`` trained on ``dataset`` with ``config``."""
     algo = {k: v for k, v in pretraining_algo_settings(config["algo"]).items() if k not in IDENTITY_IGNORES}
-    identity = {"env": config["env"]["name"], "algo": algo, "network": config["network"]}
+    env = pretraining_env_settings(config["env"])  # any pair with the same M_i may fine-tune it
+    identity = {"env": env, "algo": algo, "network": config["network"]}
     statistics = {"dataset_id": dataset.dataset_id, "obs_mean": dataset.obs_mean, "obs_std": dataset.obs_std}
     saved_normalization = config.get("pretrained_normalization") == "saved"
 

@@ -1,17 +1,19 @@
 """One pre-training for the runs of a grid that would all pre-train alike.
 
 Runs that differ only in what happens from the switch on (the exploration options of
-docs/method.md section 2.9, the ``finetune`` settings) pre-train identically: same data,
-seed, networks and offline settings. With ``shared_pretraining=FOLDER`` the first such run
-to start pre-trains and publishes its pre-trained agent and offline evaluations under
-``FOLDER/<key>/``; the others wait for it (a file lock, released by the OS if its holder
-dies) and fine-tune from that agent exactly as ``pretrained=PATH`` does, so each run ends
-as it would have alone (``tests/recipes/test_shared_pretraining.py``).
+docs/method.md section 2.9, the ``finetune`` settings, the online task M_j of pairs that share
+their offline task M_i) pre-train identically: same data, seed, networks and offline
+settings. With ``shared_pretraining=FOLDER`` the first such run to start pre-trains and
+publishes its pre-trained agent and offline evaluations under ``FOLDER/<key>/``; the others
+wait for it (a file lock, released by the OS if its holder dies) and fine-tune from that agent
+exactly as ``pretrained=PATH`` does, so each run ends as it would have alone
+(``tests/recipes/test_esr_recipe.py``, a run of another M_j with other online options).
 
 The key hashes the whole resolved config except the settings listed here as acting only
-from the switch on, so an unlisted setting can only keep runs apart, never wrongly join
-them. A producer stopped before it publishes leaves nothing behind; the next run pre-trains
-itself, and the producer publishes when it is resumed and finishes, if nobody has yet.
+from the switch on, with the pair's name replaced by its offline side (family, M_i, episode
+length), so an unlisted setting can only keep runs apart, never wrongly join them. A producer
+stopped before it publishes leaves nothing behind; the next run pre-trains itself, and the
+producer publishes when it is resumed and finishes, if nobody has yet.
 """
 
 from __future__ import annotations
@@ -28,11 +30,14 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
+from torchrl_esr.envs import get_task_pair
+
 __all__ = [
     "FINETUNING_ONLY_ALGO_SETTINGS",
     "PublishedPretraining",
     "SharedPretraining",
     "pretraining_algo_settings",
+    "pretraining_env_settings",
     "pretraining_key",
 ]
 
@@ -68,10 +73,21 @@ def pretraining_algo_settings(algo: Mapping) -> dict:
     return kept
 
 
+def pretraining_env_settings(env: Mapping) -> dict:
+    """``env`` (a pair's settings) with the pair's name replaced by what pre-training sees of the pair:
+    the env family, the offline task M_i and the episode length. Pairs that share M_i (reacher
+    top-left -> bottom-left and top-left -> top-right) pre-train alike; M_j acts from the switch on."""
+    pair = get_task_pair(env["name"])
+    kept = {k: v for k, v in env.items() if k != "name"}
+    kept.update(family=pair.family, offline_task=pair.offline_task, episode_length=pair.episode_length)
+    return kept
+
+
 def pretraining_key(config: Mapping, threads: int | None) -> str:
     """A hash of every setting that shapes pre-training (``threads``: the run's intra-op threads)."""
     kept = {k: v for k, v in config.items() if k not in _NOT_PRETRAINING}
     kept["algo"] = pretraining_algo_settings(config["algo"])
+    kept["env"] = pretraining_env_settings(config["env"])
     kept["threads"] = threads
     text = json.dumps(kept, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,0 +1,5 @@
+- seed=7
+- algo=esr_author
+- env=reacher_br_tr
+- experiment=exploration_compare
+- threads=1

@@ -1,41 +1,32 @@
-"""Gradient updates per second of one full ESR-O2O update, beside TorchRL's REDQ and SAC.
+"""Gradient updates per second of the project's updates against their floors, as ratios.
 
-    MUJOCO_GL=disable python benchmarks/update_throughput.py [--quick] [--threads T]
-        [--device cpu|cuda] [--compile all|largest|first|none] [--hidden W] [--out benchmarks/results]
+    MUJOCO_GL=disable python benchmarks/update_throughput.py [--quick] [--threads 1] [--device cpu|cuda]
+        [--compile] [--cases small paper_walker paper_quadruped] [--out DIR]
 
-One update is: the loss forward, the sum of its ``loss_*`` entries, backward, one Adam
-step over every trainable parameter, and ``torchrl.objectives.SoftUpdate.step()``, on a
-batch of 256 random transitions. Widths (``--hidden``, default 256): psi cells (256, 256), Q head
-(256,), actor (256, 256); the REDQ and SAC critics are ``num_qvalue_nets`` ReLU MLPs 256x2 on
-concat(observation, action) with the same actor. Configurations timed at each ensemble
-size n, on walker (obs 24, act 6) and quadruped (obs 78, act 12) sizes:
+For each case (``small``: reacher sizes, n=6, 128 wide, the ``small`` scale; ``paper_*``: n=10, 256 wide
+on walker and quadruped sizes), batch 256, it times side by side, in rounds whose order rotates:
 
-- ``esr``: ESRLoss, vectorised ensembles (one batched matmul per layer), eager;
-- ``esr_loop``: the same loss member by member (``deactivate_vmap=True``);
-- ``esr_finetune``: the fine-tuning update (``freeze_successor_features()``, psi frozen);
-- ``redq``, ``sac``: TorchRL's ``REDQLoss`` / ``SACLoss`` with ``num_qvalue_nets=n``;
-- ``esr_compiled``: ``esr`` with the loss forward and the sum of losses under
-  ``torch.compile`` (AOTAutograd compiles the matching backward; Adam and SoftUpdate stay
-  eager). Its losses and gradients are first compared with eager ones on the same
-  parameters and seed; ``torch._inductor.config.fallback_random`` is switched on so both
-  draw the same actor samples. A compile failure is recorded, not raised.
+- ``esr_offline`` / ``esr_online``: ``ESRAgent.update`` as the training loop calls it between logging
+  steps (the hot path: ``diagnostics=False``), in pre-training and after ``start_finetuning()`` (psi frozen);
+- ``*_compiled`` (``--compile``): the same with ``compile=True`` (the loss terms under ``torch.compile``,
+  AOTAutograd compiling their backward; on CUDA ``mode="reduce-overhead"``, CUDA graphs);
+- ``sac``: the project's SAC from scratch (``algo=sac``: TorchRL's ``SACLoss``, twin critics);
+- ``plain_offline`` / ``plain_online``: ``benchmarks/plain_update.py``, the same networks and losses in
+  plain PyTorch with a fused Adam step (the floor a lean eager update can reach);
+- ``matmuls_offline`` / ``matmuls_online``: only the matrix products of one ``esr`` update (forward and
+  backward), recorded at dispatch and replayed on fresh tensors of the same shapes and strides.
 
-Timing: warm-up updates, then ``rounds`` rounds; in every round each configuration (and
-a large float32 matmul, the machine's peak) is timed once, in an order rotated from round
-to round, so that load from other processes hits all of them alike; reported numbers are
-medians over rounds. CUDA work is synchronised before every clock read.
-
-FLOPs of one update are counted by ``torch.utils.flop_counter.FlopCounterMode`` (matmuls
-of forward and backward; elementwise ops, LayerNorm and Adam count zero), and the
-achieved FLOP/s is divided by the median matmul peak. Results go to
-``<out>/update_throughput.json`` and ``.md``.
+Reported: updates/s (medians over rounds), each update's speed as a fraction of its matmuls replayed alone
+(``t matmuls / t update``), and the FLOP limit (matmul FLOPs of one update at the machine's measured
+float32 peak, a ``2048^2`` matmul on CPU). The ``targets`` of issue 32 are checked on the ``small`` case
+(and on CUDA the paper-size updates/s). Results go to ``<out>/update_throughput.{json,md}`` (``--out``
+defaults to ``benchmarks/results/local``, so a look does not rewrite the committed figures).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import platform
 import statistics
@@ -45,174 +36,133 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict, TensorDictBase
-from torch import nn
+from plain_update import PlainESRUpdate
+from tensordict import TensorDict
+from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils.flop_counter import FlopCounterMode
-from torchrl.modules import MLP, ValueOperator
-from torchrl.objectives import LossModule, REDQLoss, SACLoss, SoftUpdate
 
-from torchrl_esr.modules import make_actor, make_esr_networks, specs_from_dims
-from torchrl_esr.objectives.esr import ESRLoss
+from torchrl_esr.modules import make_esr_networks, specs_from_dims
+from torchrl_esr.train.agent import ESRAgent
+from torchrl_esr.train.allocator import keep_freed_memory
+from torchrl_esr.train.baselines.online import _sac_agent
 
-ENVS: dict[str, tuple[int, int]] = {"walker": (24, 6), "quadruped": (78, 12)}  # (observation, action) widths
-MEMBERS = (1, 2, 4, 6, 10)
-QUICK_MEMBERS = (1, 10)
 BATCH_SIZE = 256
-HIDDEN = 256
-GAMMA = 0.99
-TAU = 0.005
-LR = 3e-4
-PEAK_SIZE_CPU, PEAK_SIZE_CUDA = 2048, 8192  # matmul sizes of the peak measurement
-COMPILE_RTOL, COMPILE_ATOL = 1e-3, 1e-4
-# targets for the CPU build, checked at the largest n
-MAX_ESR_OVER_REDQ = 1.5
-MIN_LOOP_OVER_VECTORISED = 1.5
-MIN_PEAK_FRACTION = 0.30
+RESULTS = Path(__file__).parent / "results"
 
 
 @dataclass(frozen=True)
-class Config:
-    """One timed configuration: which loss, and how it runs."""
+class Case:
+    """Sizes of one timed case."""
 
     name: str
-    algo: str  # "esr", "redq" or "sac"
-    vectorized: bool = True
-    frozen: bool = False
-    compiled: bool = False
+    observation_dim: int
+    action_dim: int
+    num_members: int
+    hidden: int
 
 
-EAGER_CONFIGS = (
-    Config("esr", "esr"),
-    Config("esr_loop", "esr", vectorized=False),
-    Config("esr_finetune", "esr", frozen=True),
-    Config("redq", "redq"),
-    Config("sac", "sac"),
+CASES = {
+    "small": Case("small", 6, 2, 6, 128),  # reacher at scale=small
+    "paper_walker": Case("paper_walker", 24, 6, 10, 256),
+    "paper_quadruped": Case("paper_quadruped", 78, 12, 10, 256),
+}
+# issue 32's targets: (case, name, ratio of speeds, threshold)
+CPU_TARGETS = (
+    ("small", "esr_offline speed / its matmuls' speed", "esr_offline", "matmuls_offline", 0.80),
+    ("small", "esr_online speed / its matmuls' speed", "esr_online", "matmuls_online", 0.65),
 )
-COMPILED_CONFIG = Config("esr_compiled", "esr", compiled=True)
-COMPILE_MODES = ("all", "largest", "first", "none")
+GPU_MIN_UPDATES_PER_S = 1000.0
+MATMULS = {"mm", "bmm", "addmm", "baddbmm"}
 
 
-def make_batch(observation_dim: int, action_dim: int, batch_size: int, device: torch.device) -> TensorDict:
-    """A batch of random transitions, none terminal, in the layout every loss here reads."""
-    terminated = torch.zeros(batch_size, 1, dtype=torch.bool, device=device)
+def make_batch(case: Case, device: torch.device) -> TensorDict:
+    """Random transitions, none terminal, in the layout the losses read."""
+    not_done = torch.zeros(BATCH_SIZE, 1, dtype=torch.bool, device=device)
     return TensorDict(
         {
-            "observation": torch.randn(batch_size, observation_dim, device=device),
-            "action": torch.rand(batch_size, action_dim, device=device) * 2 - 1,
+            "observation": torch.randn(BATCH_SIZE, case.observation_dim, device=device),
+            "action": torch.rand(BATCH_SIZE, case.action_dim, device=device) * 2 - 1,
             "next": {
-                "observation": torch.randn(batch_size, observation_dim, device=device),
-                "reward": torch.randn(batch_size, 1, device=device),
-                "done": terminated.clone(),
-                "terminated": terminated,
+                "observation": torch.randn(BATCH_SIZE, case.observation_dim, device=device),
+                "reward": torch.randn(BATCH_SIZE, 1, device=device),
+                "done": not_done.clone(),
+                "terminated": not_done.clone(),
             },
         },
-        [batch_size],
+        [BATCH_SIZE],
         device=device,
     )
 
 
-def make_loss(config: Config, observation_dim: int, action_dim: int, num_members: int, hidden: int) -> LossModule:
-    """The loss of ``config`` for ``num_members`` ensemble members, hidden width ``hidden``, on CPU."""
-    observation_spec, action_spec = specs_from_dims(observation_dim, action_dim)
-    if config.algo == "esr":
-        nets = make_esr_networks(
-            observation_spec,
-            action_spec,
-            num_members=num_members,
-            sf_cells=(hidden, hidden),
-            head_cells=(hidden,),
-            actor_cells=(hidden, hidden),
-        )
-        loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, feature=nets.feature)
-        loss.deactivate_vmap = not config.vectorized
-        if config.frozen:
-            loss.freeze_successor_features()
-    elif config.algo in ("redq", "sac"):
-        actor = make_actor(observation_dim, action_spec, (hidden, hidden))
-        critic = ValueOperator(
-            MLP(
-                in_features=observation_dim + action_dim,
-                out_features=1,
-                num_cells=[hidden, hidden],
-                activation_class=nn.ReLU,
-            ),
-            in_keys=["observation", "action"],
-        )
-        loss_class = REDQLoss if config.algo == "redq" else SACLoss
-        loss = loss_class(actor, critic, num_qvalue_nets=num_members, deactivate_vmap=not config.vectorized)
-    else:
-        raise ValueError(f"Unknown algorithm {config.algo!r}; choose 'esr', 'redq' or 'sac'.")
-    loss.make_value_estimator(gamma=GAMMA)
-    return loss
+def esr_agent(case: Case, device: torch.device, *, online: bool, compile: bool) -> ESRAgent:
+    """``algo=esr``'s learner at ``case``'s sizes (pre-training, or fine-tuning with psi frozen)."""
+    cells = (case.hidden, case.hidden)
+    nets = make_esr_networks(
+        *specs_from_dims(case.observation_dim, case.action_dim),
+        num_members=case.num_members, sf_cells=cells, head_cells=(case.hidden,), actor_cells=cells,
+    )  # fmt: skip
+    nets.successor_features.to(device), nets.qvalue.to(device), nets.actor.to(device)
+    agent = ESRAgent(
+        nets, lr=3e-4, tau=0.005, gamma=0.99, compile=compile, target_entropy="auto", target_entropy_scale=0.5
+    )
+    if online:
+        agent.start_finetuning()
+    return agent
 
 
-def total_loss(loss: LossModule, batch: TensorDictBase) -> torch.Tensor:
-    """Sum of the ``loss_*`` entries of ``loss(batch)`` (a shallow copy of it: losses write keys)."""
-    out = loss(batch.copy())
-    return sum(value for key, value in out.items() if key.startswith("loss_"))
+def sac_agent(case: Case, device: torch.device):
+    """``algo=sac``'s learner, critics and actor ``case.hidden`` wide."""
+    algo = {"alpha_init": 1.0, "target_entropy": "auto", "gamma": 0.99, "lr": 3e-4, "tau": 0.005}
+    cells = [case.hidden, case.hidden]
+    agent = _sac_agent(
+        algo, {"actor_cells": cells, "critic_cells": cells}, case.observation_dim, case.action_dim, compile=False
+    )
+    agent.loss.to(device)
+    return agent
 
 
-class Update:
-    """One full gradient update: total loss, backward, Adam over trainable parameters, soft target update.
+class _MatmulRecorder(TorchDispatchMode):
+    """Records every matrix product's op and its tensor arguments' shapes and strides."""
 
-    Args:
-        loss: the loss module (its targets are updated by ``SoftUpdate``).
-        loss_fn: ``batch -> scalar`` total loss; :func:`total_loss` or a compiled version of it.
-    """
+    def __init__(self):
+        super().__init__()
+        self.calls = []
 
-    def __init__(self, loss: LossModule, loss_fn: Callable[[TensorDictBase], torch.Tensor]):
-        self.loss = loss
-        self.loss_fn = loss_fn
-        self.optimizer = torch.optim.Adam([p for p in loss.parameters() if p.requires_grad], lr=LR)
-        self.target_updater = SoftUpdate(loss, tau=TAU)
-
-    def __call__(self, batch: TensorDictBase) -> torch.Tensor:
-        value = self.loss_fn(batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        value.backward()
-        self.optimizer.step()
-        self.target_updater.step()
-        return value.detach()
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        if func.overloadpacket.__name__ in MATMULS:
+            self.calls.append((func, [(a.shape, a.stride()) if isinstance(a, torch.Tensor) else a for a in args]))
+        return func(*args, **(kwargs or {}))
 
 
-def build_update(
-    config: Config, observation_dim: int, action_dim: int, num_members: int, hidden: int, device: torch.device
-) -> Update:
-    """The :class:`Update` of ``config`` on ``device`` (eager; see :func:`compile_update`)."""
-    loss = make_loss(config, observation_dim, action_dim, num_members, hidden).to(device)
-    return Update(loss, lambda batch: total_loss(loss, batch))
+def matmul_replay(update: Callable[[], object], device: torch.device) -> Callable[[], None]:
+    """The matrix products of one call of ``update``, as a function that runs them alone on fresh tensors."""
+    recorder = _MatmulRecorder()
+    with recorder:
+        update()
+    calls = []
+    for func, args in recorder.calls:
+        tensors = []
+        for arg in args:
+            if not isinstance(arg, tuple):
+                tensors.append(arg)
+                continue
+            shape, stride = arg
+            size = 1 + sum((s - 1) * st for s, st in zip(shape, stride))
+            tensors.append(torch.randn(size, device=device).as_strided(shape, stride))
+        calls.append((func, tensors))
 
+    def replay() -> None:
+        for func, tensors in calls:
+            func(*tensors)
 
-def compile_update(update: Update, batch: TensorDictBase, seed: int = 0) -> float:
-    """Swap ``update``'s loss function for a ``torch.compile``d one after checking it against eager.
-
-    Returns the largest absolute difference between eager and compiled total loss and
-    gradients (same parameters, same seed). Raises ``RuntimeError`` when they disagree
-    beyond ``rtol=1e-3, atol=1e-4``; compile errors propagate.
-    """
-    torch._inductor.config.fallback_random = True  # compiled sampling draws eager's random numbers
-    loss = update.loss
-    compiled = torch.compile(lambda b: total_loss(loss, b))
-    params = [p for p in loss.parameters() if p.requires_grad]
-    results = []
-    for fn in (lambda b: total_loss(loss, b), compiled):
-        torch.manual_seed(seed)
-        value = fn(batch)
-        grads = torch.autograd.grad(value, params, allow_unused=True)
-        results.append([value.detach()] + [torch.zeros_like(p) if g is None else g for p, g in zip(params, grads)])
-    diff = max((e - c).abs().max().item() for e, c in zip(*results))
-    if not all(torch.allclose(e, c, rtol=COMPILE_RTOL, atol=COMPILE_ATOL) for e, c in zip(*results)):
-        raise RuntimeError(f"compiled loss/gradients differ from eager by up to {diff:.3g}")
-    update.loss_fn = compiled
-    return diff
+    return replay
 
 
 class _GlobalOnlyTracker:
     """Stands in for ``FlopCounterMode``'s ``ModuleTracker``, which crashes on TorchRL losses.
 
-    The tracker keeps modules in a ``WeakKeyDictionary``; a lookup that compares a
-    ``TensorDictParams`` with ``==`` gets a TensorDict back and ``bool()`` of it raises.
-    Counting only the ``"Global"`` total needs no module tracking.
+    The tracker keeps modules in a ``WeakKeyDictionary``; a lookup that compares a ``TensorDictParams``
+    with ``==`` gets a TensorDict back and ``bool()`` of it raises. The total needs no module tracking.
     """
 
     parents = {"Global"}
@@ -225,7 +175,7 @@ class _GlobalOnlyTracker:
 
 
 def count_flops(fn: Callable[[], object]) -> int:
-    """Matmul FLOPs (forward and backward) of one call of ``fn``, e.g. ``lambda: update(batch)``."""
+    """Matmul FLOPs (forward and backward) of one call of ``fn``."""
     counter = FlopCounterMode(display=False)
     counter.mod_tracker = _GlobalOnlyTracker()
     with counter:
@@ -234,7 +184,6 @@ def count_flops(fn: Callable[[], object]) -> int:
 
 
 def synchronize(device: torch.device) -> None:
-    """Wait for queued kernels on ``device`` so the clock measures finished work."""
     if device.type == "cuda":
         torch.cuda.synchronize(device)
 
@@ -249,322 +198,217 @@ def seconds_per_call(fn: Callable[[], object], calls: int, device: torch.device)
     return (time.perf_counter() - start) / calls
 
 
-class MatmulPeak:
-    """The machine's float32 peak: ``size x size`` matmuls, FLOPs 2 size^3 each."""
-
-    def __init__(self, device: torch.device, size: int | None = None):
-        self.device = device
-        self.size = size or (PEAK_SIZE_CUDA if device.type == "cuda" else PEAK_SIZE_CPU)
-        self.a = torch.randn(self.size, self.size, device=device)
-        self.b = torch.randn(self.size, self.size, device=device)
-        self.calls = 10 if device.type == "cuda" else 2
-        self.samples: list[float] = []
-
-    def measure(self) -> float:
-        """Time one batch of matmuls; appends and returns the FLOP/s."""
-        flops = 2 * self.size**3 / seconds_per_call(lambda: self.a @ self.b, self.calls, self.device)
-        self.samples.append(flops)
-        return flops
+def peak_flops(device: torch.device, rounds: int) -> float:
+    """The float32 matmul peak: the median over ``rounds`` of ``size^2`` products."""
+    size = 8192 if device.type == "cuda" else 2048
+    a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
+    seconds_per_call(lambda: a @ b, 1, device)
+    return statistics.median(2 * size**3 / seconds_per_call(lambda: a @ b, 2, device) for _ in range(rounds))
 
 
-def measure_group(
-    env: str,
-    num_members: int,
-    configs: Sequence[Config],
-    peak: MatmulPeak,
-    device: torch.device,
-    *,
-    warmup: int,
-    rounds: int,
-    seconds_per_sample: float,
-    hidden: int = HIDDEN,
-    batch_size: int = BATCH_SIZE,
-) -> list[dict]:
-    """Time every config at one (env, n), interleaved with the matmul peak; one result dict per config."""
-    observation_dim, action_dim = ENVS[env]
-    batch = make_batch(observation_dim, action_dim, batch_size, device)
-    rows, timed = [], []
-    for config in configs:
-        row = {"env": env, "num_members": num_members, "config": config.name}
-        rows.append(row)
-        torch.manual_seed(0)
-        update = build_update(config, observation_dim, action_dim, num_members, hidden, device)
-        if config.compiled:
-            torch._dynamo.reset()  # a fresh cache per group: no recompile limit, no stale dynamic shapes
-            start = time.perf_counter()
-            try:
-                row["compile_max_abs_diff"] = compile_update(update, batch)
-                update(batch)  # compiles forward and backward graphs
-            except Exception as error:
-                row["compile_error"] = f"{type(error).__name__}: {str(error).splitlines()[0][:300]}"
-                print(f"  {env} n={num_members} {config.name}: compile failed: {row['compile_error']}")
-                continue
-            row["compile_seconds"] = round(time.perf_counter() - start, 1)
-        else:
-            row["flops_per_update"] = count_flops(lambda: update(batch))
-        first = seconds_per_call(lambda: update(batch), warmup, device)
-        calls = max(1, math.ceil(seconds_per_sample / first))
-        timed.append((row, update, calls))
-    for row, _, _ in timed:
-        row["samples_s"] = []
-    jobs = [*timed, None]  # None: the matmul peak
+def timed_updates(
+    case: Case, device: torch.device, *, compile: bool, with_sac: bool
+) -> dict[str, Callable[[], object]]:
+    """Every configuration of ``case`` as a no-argument call (one update each)."""
+    batch = make_batch(case, device)
+    obs, action = batch["observation"], batch["action"]
+    reward, next_obs = batch["next", "reward"].squeeze(-1), batch["next", "observation"]
+    not_terminated = (~batch["next", "terminated"]).squeeze(-1).float()
+    calls = {}
+    for phase, online in (("offline", False), ("online", True)):
+        agent = esr_agent(case, device, online=online, compile=False)
+        calls[f"esr_{phase}"] = lambda agent=agent: agent.update(batch, diagnostics=False)
+        calls[f"matmuls_{phase}"] = matmul_replay(calls[f"esr_{phase}"], device)
+        plain = PlainESRUpdate(case.observation_dim, case.action_dim, case.num_members, case.hidden, device)
+        if online:
+            plain.freeze()
+        calls[f"plain_{phase}"] = lambda plain=plain: plain.update(obs, action, reward, next_obs, not_terminated)
+        if compile:  # both phases compiled, on a CPU too (ESRAgent compiles only fine-tuning there)
+            compiled = esr_agent(case, device, online=online, compile=True)
+            compiled._terms = compiled._compiled_terms()
+            calls[f"esr_{phase}_compiled"] = lambda agent=compiled: agent.update(batch, diagnostics=False)
+    if with_sac:
+        sac = sac_agent(case, device)
+        calls["sac"] = lambda: sac.update(batch, diagnostics=False)
+    return calls
+
+
+def measure_case(case: Case, device: torch.device, *, compile: bool, rounds: int, seconds: float) -> list[dict]:
+    """Time every configuration of ``case``, interleaved; one row per configuration."""
+    torch._dynamo.reset()  # a fresh compile cache per case: other sizes' guards count against the recompile limit
+    calls = timed_updates(case, device, compile=compile, with_sac=True)
+    rows = {}
+    for name, call in calls.items():
+        start = time.perf_counter()
+        flops = count_flops(call) if not name.endswith("_compiled") else None
+        warm = time.perf_counter()
+        first = seconds_per_call(call, 2, device)
+        row = {"case": case.name, "config": name, "flops_per_update": flops, "samples_s": []}
+        if name.endswith("_compiled"):
+            row["compile_seconds"] = round(warm - start + 2 * first, 1)
+        rows[name] = (row, call, max(1, round(seconds / max(first, 1e-6))))
+    order = list(rows.values())
     for r in range(rounds):
-        for job in jobs[r % len(jobs) :] + jobs[: r % len(jobs)]:
-            if job is None:
-                peak.measure()
-                continue
-            row, update, calls = job
-            row["samples_s"].append(seconds_per_call(lambda: update(batch), calls, device))
-    for row, _, calls in timed:
-        row["calls_per_sample"] = calls
+        for row, call, n in order[r % len(order) :] + order[: r % len(order)]:
+            row["samples_s"].append(seconds_per_call(call, n, device))
+    for row, _, _ in order:
         row["seconds_per_update"] = statistics.median(row["samples_s"])
         row["updates_per_s"] = 1.0 / row["seconds_per_update"]
-    return rows
+    return [row for row, _, _ in order]
 
 
-def add_derived(rows: list[dict], peak_flops: float) -> None:
-    """Fill in FLOPs of compiled rows, the fraction of peak and the growth ratio to the smallest n."""
-    flops = {(r["env"], r["num_members"]): r["flops_per_update"] for r in rows if r["config"] == "esr"}
-    smallest = {}
-    for row in sorted(rows, key=lambda r: r["num_members"]):
-        if row["config"] == COMPILED_CONFIG.name:
-            row["flops_per_update"] = flops.get((row["env"], row["num_members"]))
-        if "updates_per_s" not in row:
-            continue
-        if row.get("flops_per_update") is not None:
-            row["peak_fraction"] = row["flops_per_update"] * row["updates_per_s"] / peak_flops
-        base = smallest.setdefault((row["env"], row["config"]), row)
-        row["growth_vs_n_min"] = row["updates_per_s"] / base["updates_per_s"]
+def add_derived(rows: list[dict], peak: float) -> None:
+    """Each update's fraction of its matmuls' speed and the FLOP limit in updates/s."""
+    at = {(r["case"], r["config"]): r for r in rows}
+    for row in rows:
+        phase = "online" if "online" in row["config"] else "offline"
+        matmuls = at.get((row["case"], f"matmuls_{phase}"))
+        if row["config"] != "sac" and matmuls is not None:
+            row["fraction_of_matmuls"] = matmuls["seconds_per_update"] / row["seconds_per_update"]
+        flops = row["flops_per_update"] or at[(row["case"], f"esr_{phase}")]["flops_per_update"]
+        row["flop_limit_updates_per_s"] = peak / flops if flops else None
 
 
-def check_targets(rows: list[dict]) -> list[dict]:
-    """The three CPU targets, per env, at the largest n timed."""
+def check_targets(rows: list[dict], device: torch.device) -> list[dict]:
+    """Issue 32's targets, as ``{name, value, threshold, met}``."""
+    at = {(r["case"], r["config"]): r for r in rows}
     targets = []
-    for env in dict.fromkeys(r["env"] for r in rows):
-        n = max(r["num_members"] for r in rows if r["env"] == env)
-        at = {r["config"]: r for r in rows if r["env"] == env and r["num_members"] == n and "updates_per_s" in r}
-        esr_s, redq_s, loop_s = (at[c]["seconds_per_update"] for c in ("esr", "redq", "esr_loop"))
-        best = max((at[c] for c in ("esr", COMPILED_CONFIG.name) if c in at), key=lambda r: r["peak_fraction"])
-        for name, value, threshold, met in (
-            (f"ESR time / REDQ time at n={n}", esr_s / redq_s, MAX_ESR_OVER_REDQ, esr_s / redq_s <= MAX_ESR_OVER_REDQ),
-            (
-                f"loop time / vectorised time at n={n}",
-                loop_s / esr_s,
-                MIN_LOOP_OVER_VECTORISED,
-                loop_s / esr_s >= MIN_LOOP_OVER_VECTORISED,
-            ),
-            (
-                f"ESR fraction of matmul peak at n={n} ({best['config']})",
-                best["peak_fraction"],
-                MIN_PEAK_FRACTION,
-                best["peak_fraction"] >= MIN_PEAK_FRACTION,
-            ),
-        ):
-            targets.append({"env": env, "name": name, "value": value, "threshold": threshold, "met": bool(met)})
+    for case, name, config, floor, threshold in CPU_TARGETS:
+        if device.type == "cpu" and (case, config) in at:
+            best = max(
+                (at[k] for k in ((case, config), (case, f"{config}_compiled")) if k in at),
+                key=lambda r: r["updates_per_s"],
+            )
+            value = at[(case, floor)]["seconds_per_update"] / best["seconds_per_update"]
+            targets.append(
+                {
+                    "case": case,
+                    "name": f"{name} ({best['config']})",
+                    "value": value,
+                    "threshold": threshold,
+                    "met": value >= threshold,
+                }
+            )
+    if device.type == "cuda":
+        for (case, config), row in at.items():
+            if case.startswith("paper") and config.startswith("esr_offline"):
+                value = row["updates_per_s"]
+                targets.append(
+                    {
+                        "case": case,
+                        "name": f"{config} updates/s",
+                        "value": value,
+                        "threshold": GPU_MIN_UPDATES_PER_S,
+                        "met": value >= GPU_MIN_UPDATES_PER_S,
+                    }
+                )
     return targets
 
 
 def markdown(report: dict) -> str:
-    """The results as Markdown: settings, one table per env, the targets."""
-    rows, settings = report["results"], report["settings"]
+    """The report as Markdown: one table per case, then the targets."""
+    s = report["settings"]
     lines = [
-        f"One ESR-O2O update (loss, backward, Adam, SoftUpdate), batch {settings['batch_size']}, hidden {settings['hidden']}, "
-        f"{settings['device']}, {settings['threads']} thread(s), {settings['rounds']} interleaved rounds, medians. "
-        f"Matmul peak {report['peak_flops'] / 1e9:.1f} GFLOP/s (float32 {report['peak_matmul_size']}^2, same run).",
+        f"Updates/s, batch {BATCH_SIZE}, {s['device']} ({report['machine']['gpu'] or report['machine']['cpu']}), "
+        f"{s['threads']} thread(s), {s['rounds']} interleaved rounds, medians; float32 matmul peak "
+        f"{report['peak_flops'] / 1e9:.1f} GFLOP/s in the same run.",
         "",
-        f"Command: `{settings['command']}`",
+        f"Command: `{s['command']}`",
         "",
-        "Columns: updates/s per configuration; `t A/t B` = time per update of A over that of B (above 1: A is slower); "
-        "`GFLOP` = matmul FLOPs of one ESR update; `%peak` = achieved FLOP/s / matmul peak; "
-        "`growth` = updates/s relative to the smallest n.",
+        "`of matmuls` = time of the update's matrix products replayed alone / time of the update (1.0: the update "
+        "costs no more than its matmuls); `FLOP limit` = updates/s if the matmuls ran at the peak.",
     ]
-    compiled = COMPILED_CONFIG.name
-    for env in dict.fromkeys(r["env"] for r in rows):
+    for case in dict.fromkeys(r["case"] for r in report["results"]):
+        c = CASES[case]
         lines += [
             "",
-            f"### {env} (obs {ENVS[env][0]}, act {ENVS[env][1]})",
+            f"### {case} (obs {c.observation_dim}, act {c.action_dim}, n={c.num_members}, {c.hidden} wide)",
             "",
-            "| n | esr | esr_loop | esr_compiled | esr_finetune | redq | sac | t esr/t redq | t esr/t sac | t loop/t vec | t compiled/t eager | GFLOP | %peak esr | %peak compiled | %peak finetune | growth esr | growth redq |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
-        for n in sorted({r["num_members"] for r in rows if r["env"] == env}):
-            at = {r["config"]: r for r in rows if r["env"] == env and r["num_members"] == n}
-
-            def ups(c: str) -> str:
-                if c not in at:
-                    return "-"
-                return "failed" if "compile_error" in at[c] else f"{at[c]['updates_per_s']:.1f}"
-
-            def ratio(a: str, b: str) -> str:
-                ok = all(c in at and "seconds_per_update" in at[c] for c in (a, b))
-                return f"{at[a]['seconds_per_update'] / at[b]['seconds_per_update']:.2f}" if ok else "-"
-
-            def frac(c: str) -> str:
-                return f"{100 * at[c]['peak_fraction']:.0f}%" if c in at and "peak_fraction" in at[c] else "-"
-
+        lines += ["| config | updates/s | of matmuls | FLOP limit | compile s |", "|---|---|---|---|---|"]
+        for r in (r for r in report["results"] if r["case"] == case):
+            frac = f"{r['fraction_of_matmuls']:.2f}" if "fraction_of_matmuls" in r else "-"
+            limit = f"{r['flop_limit_updates_per_s']:.0f}" if r.get("flop_limit_updates_per_s") else "-"
             lines.append(
-                f"| {n} | {ups('esr')} | {ups('esr_loop')} | {ups(compiled)} | {ups('esr_finetune')} | {ups('redq')} | {ups('sac')} "
-                f"| {ratio('esr', 'redq')} | {ratio('esr', 'sac')} | {ratio('esr_loop', 'esr')} | {ratio(compiled, 'esr')} "
-                f"| {at['esr']['flops_per_update'] / 1e9:.2f} | {frac('esr')} | {frac(compiled)} | {frac('esr_finetune')} "
-                f"| {at['esr']['growth_vs_n_min']:.2f} | {at['redq']['growth_vs_n_min']:.2f} |"
+                f"| {r['config']} | {r['updates_per_s']:.1f} | {frac} | {limit} | {r.get('compile_seconds', '-')} |"
             )
-    lines += ["", "### Targets (CPU build)", ""]
+    lines += ["", "### Targets", ""]
     for t in report["targets"]:
-        sign = "<=" if t["name"].startswith("ESR time") else ">="
-        verdict = (
-            "met" if t["met"] else f"missed by {abs(t['value'] - t['threshold']) / t['threshold']:.0%} of the threshold"
+        lines.append(
+            f"- {t['case']}: {t['name']} = {t['value']:.2f} (target >= {t['threshold']}): **{'met' if t['met'] else 'missed'}**"
         )
-        value = f"{100 * t['value']:.0f}%" if "peak" in t["name"] else f"{t['value']:.2f}"
-        threshold = f"{100 * t['threshold']:.0f}%" if "peak" in t["name"] else f"{t['threshold']}"
-        lines.append(f"- {t['env']}: {t['name']} = {value} (target {sign} {threshold}): **{verdict}**")
-    errors = [r for r in rows if "compile_error" in r]
-    if errors:
-        lines += ["", "### Compile failures", ""]
-        lines += [f"- {r['env']} n={r['num_members']}: `{r['compile_error']}`" for r in errors]
     return "\n".join(lines) + "\n"
-
-
-def print_table(report: dict) -> None:
-    """A compact console table: updates/s per config and the headline ratios."""
-    names = [c.name for c in EAGER_CONFIGS] + [COMPILED_CONFIG.name]
-    print(
-        f"\n{'env':10s} {'n':>3s} "
-        + " ".join(f"{c:>13s}" for c in names)
-        + f" {'xREDQ':>6s} {'loop/vec':>8s} {'%peak':>6s}"
-    )
-    for env in dict.fromkeys(r["env"] for r in report["results"]):
-        for n in sorted({r["num_members"] for r in report["results"] if r["env"] == env}):
-            at = {r["config"]: r for r in report["results"] if r["env"] == env and r["num_members"] == n}
-            cells = [
-                f"{at[c]['updates_per_s']:13.1f}" if c in at and "updates_per_s" in at[c] else f"{'-':>13s}"
-                for c in names
-            ]
-            esr = at["esr"]
-            print(
-                f"{env:10s} {n:3d} "
-                + " ".join(cells)
-                + f" {esr['seconds_per_update'] / at['redq']['seconds_per_update']:6.2f}"
-                + f" {at['esr_loop']['seconds_per_update'] / esr['seconds_per_update']:8.2f}"
-                + f" {100 * esr['peak_fraction']:5.0f}%"
-            )
-    print(f"matmul peak: {report['peak_flops'] / 1e9:.1f} GFLOP/s")
-    for t in report["targets"]:
-        print(
-            f"{t['env']:10s} {t['name']}: {t['value']:.3f} (target {t['threshold']}) -> {'met' if t['met'] else 'MISSED'}"
-        )
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
+    parser.add_argument("--threads", type=int, default=1, help="intra-op CPU threads (default 1)")
+    parser.add_argument("--quick", action="store_true", help="the small case only, fewer and shorter rounds")
+    parser.add_argument("--cases", nargs="+", choices=tuple(CASES), help="cases to time (default: all)")
     parser.add_argument(
-        "--threads", type=int, default=torch.get_num_threads(), help="intra-op CPU threads (default: all)"
+        "--compile", action="store_true", help="also time compile=true (a minute or more to compile on CPU)"
     )
     parser.add_argument(
-        "--quick",
-        action="store_true",
-        help=f"n in {QUICK_MEMBERS}, fewer rounds, compile only the first env's largest n",
+        "--out", type=Path, default=RESULTS / "local", help="where to write (default benchmarks/results/local)"
     )
-    parser.add_argument("--members", type=int, nargs="+", help=f"ensemble sizes (default {MEMBERS})")
-    parser.add_argument("--envs", nargs="+", choices=tuple(ENVS), default=list(ENVS))
-    parser.add_argument(
-        "--compile",
-        choices=COMPILE_MODES,
-        help="where to time torch.compile (about a minute of compiling "
-        "each on CPU): every (env, n), each env's largest n, the first env's largest n, or nowhere "
-        "(default: largest; first with --quick)",
-    )
-    parser.add_argument("--hidden", type=int, default=HIDDEN, help=f"width of every hidden layer (default {HIDDEN})")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args(argv)
-    for flag, values in (("--threads", [args.threads]), ("--members", args.members or []), ("--hidden", [args.hidden])):
-        if any(value < 1 for value in values):
-            parser.error(f"{flag} {' '.join(map(str, values))}: every value must be 1 or more.")
+    if args.threads < 1:
+        parser.error(f"--threads {args.threads}: must be 1 or more.")
     return args
 
 
 def run(args: argparse.Namespace) -> dict:
-    """Time every (env, n, config) of ``args``; returns the report that :func:`main` writes."""
+    """Time every case of ``args``; the report :func:`main` writes."""
     device = torch.device(args.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise RuntimeError("--device cuda was asked for but torch.cuda.is_available() is False; use --device cpu.")
-    if args.threads < 1:
-        raise ValueError(f"--threads must be >= 1, got {args.threads}.")
     torch.set_num_threads(args.threads)
-    members = tuple(args.members or (QUICK_MEMBERS if args.quick else MEMBERS))
-    compile_mode = args.compile or ("first" if args.quick else "largest")
-    warmup, rounds, seconds_per_sample = (2, 3, 0.15) if args.quick else (3, 5, 0.3)
-    peak = MatmulPeak(device)
-    peak.measure()  # warm-up
-    peak.samples.clear()
+    keep_freed_memory()  # as a training run does (torchrl_esr/train/allocator.py), for every configuration
+    cases = args.cases or (["small"] if args.quick else list(CASES))
+    rounds, seconds = (3, 0.2) if args.quick else (5, 0.5)
+    peak = peak_flops(device, rounds)
     rows = []
-    for env in args.envs:
-        for n in members:
-            largest = n == max(members)
-            compiled = {"all": True, "largest": largest, "first": largest and env == args.envs[0], "none": False}[
-                compile_mode
-            ]
-            configs = [*EAGER_CONFIGS, COMPILED_CONFIG] if compiled else list(EAGER_CONFIGS)
-            start = time.perf_counter()
-            rows += measure_group(
-                env,
-                n,
-                configs,
-                peak,
-                device,
-                warmup=warmup,
-                rounds=rounds,
-                seconds_per_sample=seconds_per_sample,
-                hidden=args.hidden,
-                batch_size=BATCH_SIZE,
-            )
-            print(f"{env} n={n}: {time.perf_counter() - start:.0f} s", flush=True)
-    peak_flops = statistics.median(peak.samples)
-    add_derived(rows, peak_flops)
-    command = "python benchmarks/update_throughput.py" + (f" --device {args.device}" if args.device != "cpu" else "")
-    command += f" --threads {args.threads}" + (" --quick" if args.quick else "")
-    command += (f" --members {' '.join(map(str, args.members))}" if args.members else "") + (
-        f" --compile {args.compile}" if args.compile else ""
+    for name in cases:
+        start = time.perf_counter()
+        rows += measure_case(CASES[name], device, compile=args.compile, rounds=rounds, seconds=seconds)
+        print(f"{name}: {time.perf_counter() - start:.0f} s", flush=True)
+    add_derived(rows, peak)
+    command = f"python benchmarks/update_throughput.py --threads {args.threads}" + (
+        f" --device {args.device}" if device.type != "cpu" else ""
     )
-    command += f" --envs {' '.join(args.envs)}" if list(args.envs) != list(ENVS) else ""
-    command += f" --hidden {args.hidden}" if args.hidden != HIDDEN else ""
+    command += (" --quick" if args.quick else "") + (" --compile" if args.compile else "")
+    command += f" --cases {' '.join(args.cases)}" if args.cases else ""
     return {
         "settings": {
             "device": str(device),
             "threads": args.threads,
-            "quick": args.quick,
-            "members": list(members),
-            "compile": compile_mode,
-            "batch_size": BATCH_SIZE,
-            "hidden": args.hidden,
-            "warmup": warmup,
             "rounds": rounds,
+            "cases": cases,
             "command": command,
         },
         "machine": {
             "cpu": platform.processor() or platform.machine(),
             "cores": os.cpu_count(),
-            "python": platform.python_version(),
             "torch": torch.__version__,
             "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         },
-        "peak_flops": peak_flops,
-        "peak_matmul_size": peak.size,
-        "peak_samples": peak.samples,
+        "peak_flops": peak,
         "results": rows,
-        "targets": check_targets(rows),
+        "targets": check_targets(rows, device),
     }
 
 
 def main(argv: Sequence[str] | None = None) -> dict:
-    """Run the benchmark, print the table, write ``update_throughput.{json,md}`` under ``--out``."""
+    """Run, print the Markdown, write ``update_throughput.{json,md}`` under ``--out``."""
     args = parse_args(argv)
     report = run(args)
-    print_table(report)
+    text = markdown(report)
+    print(text)
     args.out.mkdir(parents=True, exist_ok=True)
-    name = "update_throughput" + (f"_hidden{args.hidden}" if args.hidden != HIDDEN else "")
-    (args.out / f"{name}.json").write_text(json.dumps(report, indent=2) + "\n")
-    (args.out / f"{name}.md").write_text(markdown(report))
+    (args.out / "update_throughput.json").write_text(json.dumps(report, indent=2) + "\n")
+    (args.out / "update_throughput.md").write_text(text)
+    print(f"written: {args.out / 'update_throughput.json'} and .md")
     return report
 
 

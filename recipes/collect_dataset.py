@@ -7,28 +7,37 @@ job with ``dataset.collect_if_missing=true`` (:func:`torchrl_esr.data.project.en
 so this can run as a stage before a grid, or beside it: whoever comes second waits, then
 reads. ``seed`` is the collection seed, the grid's ``dataset.collect_seed``.
 
-Config: ``recipes/config/collect/collect.yaml`` (its own folder: the ``env`` group of
-``recipes/config/`` would otherwise capture ``env=<pair>``).
+Config: ``recipes/collect_config/collect.yaml`` (its own folder: under ``recipes/config/`` its
+``env`` group would capture ``env=<pair>``, and the training recipe's ``--help`` would list it).
+The run's datasets are written once; collecting takes minutes at the ``demo`` scale's budget and
+about 14 min at ``small``'s on 2 CPU cores (README, "Data"); the TD3 progress bar shows the time left.
 """
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_esr.data.collect import LEVELS, SCRIPTED_LEVEL, TD3Settings
-from torchrl_esr.data.project import ensure_levels
-from torchrl_esr.envs import get_task_pair
+from torchrl_esr.data.names import LEVELS, SCRIPTED_LEVEL
+from torchrl_esr.errors import ConfigError
 from torchrl_esr.third_party import quiet_console
+from torchrl_esr.train.run import exit_on_user_error
 
 
-@hydra.main(config_path="config/collect", config_name="collect", version_base="1.3")
+@hydra.main(config_path="collect_config", config_name="collect", version_base="1.3")
+@exit_on_user_error  # a setting to fix: its message alone, exit status 2
 def main(cfg: DictConfig) -> None:
     quiet_console()
+    from torchrl_esr.data.collect import TD3Settings
+    from torchrl_esr.data.project import ensure_levels
+    from torchrl_esr.envs import get_task_pair
+
     pair = get_task_pair(cfg.env)
     family, task = pair.family, pair.offline_task
     levels = (SCRIPTED_LEVEL,) if family == "metaworld" else LEVELS
     wanted = levels if cfg.level == "all" else (cfg.level,)
     if not set(wanted) <= set(levels):
-        raise ValueError(f"level {cfg.level!r} does not exist for {family}; choose from {levels} or 'all'.")
+        raise ConfigError(
+            f"level={cfg.level!r} is not a level of {family}. Fix: choose one of {', '.join(levels)} or all."
+        )
     kwargs = OmegaConf.to_container(cfg.metaworld if family == "metaworld" else cfg.dmc)
     if family != "metaworld":
         kwargs["settings"] = TD3Settings(**kwargs.pop("td3"))

@@ -1,14 +1,15 @@
 """ESR-O2O end to end: offline pre-training on M_i's dataset, then online fine-tuning on M_j.
 
     python recipes/esr_o2o.py                                   # built-in default: reacher pair, demo scale
-    python recipes/esr_o2o.py env=quadruped scale=small
+    python recipes/esr_o2o.py env=quadruped scale=small dataset.collect_if_missing=true   # collects its dataset first
     python recipes/esr_o2o.py env=walker_run_jump algo=esr_n4 finetune.data=relabeled
-    python recipes/esr_o2o.py run_dir=runs/x resume=true        # continue a killed run
+    python recipes/esr_o2o.py run_dir=runs/x resume=true        # continue a killed run, with its own settings
     python recipes/esr_o2o.py pretrained=runs/x/pretrained.pt   # fine-tune only
     python recipes/esr_o2o.py -m experiment=reward_gap hydra/launcher=local   # a grid, one folder per point
 
 Writes to the run folder: config.yaml, overrides.yaml, logs/ (CSV metrics), checkpoints/,
-pretrained.pt, learning_curve.png and summary.json.
+pretrained.pt, learning_curve.png and summary.json. A setting or dataset to fix stops the run
+before anything is written, with its message alone (exit status 2).
 """
 
 import time
@@ -17,36 +18,44 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_esr.report import plot_learning_curve
 from torchrl_esr.third_party import quiet_console
-from torchrl_esr.train import GracefulStop, OfflineToOnline, Schedule, open_run, pretrained_io, run_dataset
-from torchrl_esr.train.builders import (
-    make_agent,
-    make_buffers,
-    make_logger,
-    make_task_envs,
-    normalized,
-    offline_dataset,
-)
-from torchrl_esr.train.config import check_config, check_learner
-from torchrl_esr.train.seeding import seed_everything, set_threads
-from torchrl_esr.train.shared_pretraining import SharedPretraining
-from torchrl_esr.train.summary import run_summary
+from torchrl_esr.train import GracefulStop  # also registers the config schema with Hydra
+from torchrl_esr.train.config import check_config
+from torchrl_esr.train.run import exit_on_user_error, open_run
 
 
 @hydra.main(config_path="config", config_name="esr_o2o", version_base="1.3")
+@exit_on_user_error  # a setting or dataset to fix: its message alone, exit status 2
 def main(cfg: DictConfig) -> None:
     started = time.perf_counter()
     quiet_console()
-    config = OmegaConf.to_container(cfg, resolve=True)
-    with open_run(config) as run, GracefulStop() as stop:
+    with open_run(OmegaConf.to_container(cfg, resolve=True)) as run, GracefulStop() as stop:
+        config = run.config  # a resumed run goes on with the settings it was started with
+        cfg = OmegaConf.create(config)
         pair = check_config(config)  # a failed check leaves no run folder behind
         if run.finished:
             return print(f"already finished: {run.summary_file}")
+
+        # torch, torchrl and the simulators load here, once the settings are known to be valid
+        from torchrl_esr.report import plot_learning_curve
+        from torchrl_esr.train import OfflineToOnline, Schedule, pretrained_io, run_dataset
+        from torchrl_esr.train.builders import (
+            make_agent,
+            make_buffers,
+            make_logger,
+            make_task_envs,
+            normalized,
+            offline_dataset,
+        )
+        from torchrl_esr.train.config import check_learner
+        from torchrl_esr.train.seeding import seed_everything, set_threads
+        from torchrl_esr.train.shared_pretraining import SharedPretraining
+        from torchrl_esr.train.summary import run_summary
+
         set_threads(run.threads)
 
         # Create the offline dataset of M_i, normalised by its own statistics (or a pre-training's)
-        dataset = run_dataset(offline_dataset(config["dataset"], pair), config)
+        dataset = run_dataset(offline_dataset(config["dataset"], pair, progress=cfg.progress), config)
         train_data = normalized(dataset, cfg.env.reward_shift)
         seed_everything(cfg.seed)  # after the data: a run that collected them goes on like one that read them
 

@@ -5,7 +5,9 @@
     python recipes/report.py multirun/reward_gap --out results/rg --reps 5000
 
 Reads every run folder under SWEEP_DIR (``summary.json``, ``config.yaml``, ``overrides.yaml``) and the
-sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/report``):
+sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/report``; where that report is
+committed to git, as under ``benchmarks/results/``, ``reports/<name of SWEEP_DIR>/`` instead, saying so:
+``--out SWEEP_DIR/report`` rewrites the committed one):
 
 - ``report.md``: the table "offline score on M_i -> online score on M_j" per pair, data level and
   method (IQM [95% stratified-bootstrap CI] over seeds), the same for the area under the online
@@ -30,6 +32,7 @@ See :mod:`torchrl_esr.report.sweep` for what counts as missing, running, stopped
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -63,7 +66,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__
     )
     parser.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder; default SWEEP_DIR/report")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder; default SWEEP_DIR/report (reports/NAME if that is committed)",
+    )
     parser.add_argument("--reps", type=_replications, default=DEFAULT_REPS, help="bootstrap replications")
     parser.add_argument("--confidence", type=_coverage, default=DEFAULT_CONFIDENCE, help="coverage of the intervals")
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
@@ -95,6 +103,32 @@ def print_status(sweep, jobs: int | None) -> int:
     return 0
 
 
+def is_committed(path: Path) -> bool:
+    """Whether git tracks ``path`` (False outside a git checkout or without git)."""
+    if not path.parent.is_dir():
+        return False
+    try:
+        found = subprocess.run(
+            ["git", "ls-files", "--error-unmatch", path.name], cwd=path.parent, capture_output=True, check=False
+        )
+    except OSError:
+        return False
+    return found.returncode == 0
+
+
+def output_folder(sweep_dir: Path, out: Path | None) -> tuple[Path, str]:
+    """Where the report goes and what the last line says about it: ``out`` if given, else
+    ``SWEEP_DIR/report``, or ``reports/<name>`` where that report is committed (a look at a committed
+    grid leaves it as it is)."""
+    if out is not None:
+        return out, " (replacing the report there)" if (out / "report.md").exists() else ""
+    default = sweep_dir / "report"
+    if is_committed(default / "report.md"):
+        elsewhere = Path("reports") / sweep_dir.resolve().name
+        return elsewhere, f" ({default} is committed, so this report went to {elsewhere}; --out {default} rewrites it)"
+    return default, " (replacing the report there)" if (default / "report.md").exists() else ""
+
+
 _WHAT_TO_PASS = "pass a grid's sweep folder (multirun/<experiment>) or its archive (benchmarks/results/<experiment>)."
 
 
@@ -102,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     quiet_console()
     args = parse_args(argv)
-    out = args.out if args.out is not None else args.sweep_dir / "report"
+    out, where = output_folder(args.sweep_dir, args.out)
     if not args.sweep_dir.is_dir():
         print(f"{args.sweep_dir}: no such folder; {_WHAT_TO_PASS}", file=sys.stderr)
         return 2
@@ -139,7 +173,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(selection)
     counts = data["counts"]
     print(
-        f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs; "
+        f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs{where}; "
         + ", ".join(f"{n} {status}" for status, n in counts.items())
     )
     unfinished = sum(counts[status] for status in UNFINISHED)

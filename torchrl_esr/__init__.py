@@ -1,29 +1,25 @@
-"""torchrl_esr: ESR-O2O (ensemble successor representations for offline-to-online RL) for TorchRL."""
+"""torchrl_esr: ESR-O2O (ensemble successor representations for offline-to-online RL) for TorchRL.
 
+The names below are imported on first use (:mod:`torchrl_esr._lazy`), so importing the package
+(or its config schema) does not load torch, torchrl or the simulators.
+"""
+
+from torchrl_esr._lazy import lazy_package
 from torchrl_esr.third_party import filter_known_warnings
 
 filter_known_warnings()  # before dm_control is imported
 
-from torchrl_esr.modules import (  # noqa: E402
-    BasicFeature,
-    ESRNetworks,
-    QHeadEnsemble,
-    SuccessorFeatureEnsemble,
-    make_actor,
-    make_esr_networks,
-    specs_from_dims,
-)
-from torchrl_esr.objectives import ESRLoss  # noqa: E402
-
 __version__ = "0.1.0"
 
-__all__ = [
-    "BasicFeature",
-    "ESRLoss",
-    "ESRNetworks",
-    "QHeadEnsemble",
-    "SuccessorFeatureEnsemble",
-    "make_actor",
-    "make_esr_networks",
-    "specs_from_dims",
-]
+_EXPORTS = {
+    "BasicFeature": "torchrl_esr.modules.features",
+    "ESRLoss": "torchrl_esr.objectives.esr",
+    "ESRNetworks": "torchrl_esr.modules.factory",
+    "QHeadEnsemble": "torchrl_esr.modules.successor",
+    "SuccessorFeatureEnsemble": "torchrl_esr.modules.successor",
+    "make_actor": "torchrl_esr.modules.actor",
+    "make_esr_networks": "torchrl_esr.modules.factory",
+    "specs_from_dims": "torchrl_esr.modules.factory",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

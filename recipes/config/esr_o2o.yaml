@@ -29,14 +29,17 @@ logger:                # CSV metrics are always written under run_dir/logs
 
 hydra:
   run:
-    dir: ${run_dir}
+    dir: .             # Hydra makes no folder: the run makes run_dir itself, and a start that fails leaves none behind
   sweep:
     dir: multirun/${experiment_name}   # no timestamp: a requeued or repeated grid finds its folders again
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${hydra.job.override_dirname}  # replaced in every grid by grid_launch: named by the swept keys only
+  callbacks:
+    grid_launch:       # a point's folder named by the keys the sweep varies; SLURM jobs lost without a result fail
+      _target_: torchrl_esr.grid_launch.GridLaunch
   job:
     chdir: false
     config:
-      override_dirname:
+      override_dirname:  # Hydra's folder names, kept by grids started before grid_launch (benchmarks/results)
         kv_sep: "="
         item_sep: ","
         exclude_keys: [resume, progress, threads, experiment, experiment_name, logger.extra, logger.kwargs, dataset.root, shared_pretraining]

@@ -15,6 +15,8 @@ def load_benchmark():
     loaded = []
 
     def load(name: str):
+        if str(BENCHMARKS) not in sys.path:  # the scripts import their siblings, as when run from benchmarks/
+            sys.path.insert(0, str(BENCHMARKS))
         spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module  # dataclasses resolve string annotations through sys.modules

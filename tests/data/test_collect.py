@@ -20,6 +20,21 @@ def test_episode_returns_sum_complete_episodes_only():
     np.testing.assert_allclose(episode_returns(data), [rewards[:2].sum(), rewards[2:5].sum()])
 
 
+def test_a_level_cut_mid_episode_reports_the_episodes_minari_counts(tmp_path, monkeypatch):
+    import minari
+
+    from torchrl_esr.data import write_dataset
+    from torchrl_esr.data.collect import _episodes_text, _summary
+
+    data = make_episodes(lengths=(2, 3, 2), terminal_last=(True, False, False))[:-1]  # cut in the third episode
+    summary = _summary(data)
+    assert (summary["episodes"], summary["complete_episodes"]) == (3, 2)
+    assert _episodes_text(summary) == f"3 episodes (2 complete), mean return {summary['mean_return']:.2f}"
+    write_dataset("esr/toy/medium-replay-v0", data, root=tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    assert minari.load_dataset("esr/toy/medium-replay-v0").total_episodes == summary["episodes"]
+
+
 def test_dataset_ids():
     assert dataset_id("reacher", "top_left", "medium-replay") == "esr/reacher-top_left/medium-replay-v0"
 
@@ -56,8 +71,9 @@ def test_tiny_budget_gives_four_consistent_levels(reacher_levels):
         meta = ds[level].metadata
         assert meta["level"] == level and meta["transitions"] == len(ds[level])
         np.testing.assert_allclose(
-            meta["mean_return"], episode_returns(ds[level].data).mean() if meta["episodes"] else np.nan
+            meta["mean_return"], episode_returns(ds[level].data).mean() if meta["complete_episodes"] else np.nan
         )
+        assert meta["episodes"] == len(np.unique(ds[level].data["episode"].numpy()))  # as Minari counts them
     if ds["medium"].metadata["medium_below_expert"]:
         assert ds["expert"].metadata["mean_return"] >= ds["medium"].metadata["mean_return"]
     assert ds["replay"].data["physics"].dtype == torch.float64

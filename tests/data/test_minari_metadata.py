@@ -73,6 +73,12 @@ def test_requirements_and_collection_facts_are_in_minari_metadata(minari_dataset
     assert set(meta["esr"]["checksums"]) == {"data/main_data.hdf5"}
 
 
+def test_the_description_says_minari_download_does_not_apply(minari_dataset):
+    description = minari_dataset.storage.metadata["description"]
+    assert "A local dataset, not on Minari's servers: `minari download` cannot fetch it" in description
+    assert "python recipes/collect_dataset.py" in description
+
+
 def test_namespaces_are_described(written, monkeypatch):
     from minari.namespace import get_namespace_metadata
 

@@ -152,3 +152,55 @@ def test_no_dataset_reads_nothing_and_normalises_nothing(tmp_path):
     obs = torch.randn(4, 6)
     torch.testing.assert_close(dataset.normalize(obs), obs, rtol=0, atol=0)
     assert not any(tmp_path.iterdir())  # nothing collected, no lock taken
+
+
+@pytest.mark.parametrize("scale", ["demo", "small", "medium", "paper"])
+@pytest.mark.parametrize("pair", ["walker_run_jump", "metaworld_drawer"])
+def test_the_printed_collect_command_collects_what_the_run_then_reads(scale, pair):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import torchrl_esr.train  # noqa: F401  (registers the recipe's config schema)
+    from torchrl_esr.data.project import collect_command, collection_kwargs
+
+    recipes = Path(__file__).resolve().parents[2] / "recipes"
+    with initialize_config_dir(config_dir=str(recipes / "config"), version_base="1.3"):
+        run = OmegaConf.to_container(compose("esr_o2o", [f"env={pair}", f"scale={scale}"]), resolve=True)["dataset"]
+    command = collect_command(get_task_pair(pair), run)
+    assert command.startswith(f"python recipes/collect_dataset.py env={pair} ")
+    with initialize_config_dir(config_dir=str(recipes / "collect_config"), version_base="1.3"):
+        collect = OmegaConf.to_container(compose("collect", command.split()[2:]), resolve=True)
+    assert (collect["frames"], collect["seed"], collect["namespace"]) == (
+        run["collect_frames"], run["collect_seed"], run["namespace"]
+    )  # fmt: skip
+    wanted = collection_kwargs(get_task_pair(pair).family, run["collect"])
+    if pair == "metaworld_drawer":
+        assert set(wanted) <= set(collect["metaworld"])  # the scales' TD3 settings are DMC's
+    else:
+        assert TD3Settings(**collect["dmc"]["td3"]) == TD3Settings(**wanted.pop("td3", {}))  # the settings checked
+        assert all(collect["dmc"][key] == value for key, value in wanted.items())
+
+
+def test_an_existing_dataset_is_read_without_a_lock_and_one_of_another_scale_is_refused_with_the_fix(tmp_path):
+    import shutil
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import torchrl_esr.train  # noqa: F401  (registers the recipe's config schema)
+
+    committed = Path(__file__).resolve().parents[2] / "benchmarks" / "datasets" / "esr-small"
+    shutil.copytree(committed / "reacher-top_left", tmp_path / "esr-small" / "reacher-top_left")
+    recipes = Path(__file__).resolve().parents[2] / "recipes"
+
+    def dataset_of(*overrides):
+        with initialize_config_dir(config_dir=str(recipes / "config"), version_base="1.3"):
+            config = compose("esr_o2o", [f"dataset.root={tmp_path}", "dataset.collect_if_missing=true", *overrides])
+        return OmegaConf.to_container(config, resolve=True)["dataset"]
+
+    assert len(offline_dataset(dataset_of("scale=small"), PAIR)) == 8000  # its own scale's settings
+    with pytest.raises(DatasetError, match=r"dataset=minari dataset.source=esr-small/reacher-top_left/medium-replay"):
+        offline_dataset(dataset_of("scale=tiny", "dataset.namespace=esr-small"), PAIR)
+    minari = dataset_of("scale=tiny", "dataset=minari", "dataset.source=esr-small/reacher-top_left/medium-replay-v0")
+    assert len(offline_dataset(minari, PAIR)) == 8000  # the fix the message gives
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["esr-small"]  # no .locks/ left behind

@@ -196,8 +196,8 @@ def constant_networks(loss, psi, target_psi, w, target_w):
 def fixed_policy(loss, log_prob_pi, next_log_prob):
     """Replace the actor's sampling by fixed actions and log-probabilities."""
 
-    def sample(observation):
-        batch = observation.shape[0] // 2
+    def sample(sources, noise=None):
+        batch = sum(source.shape[0] for source in sources) // 2
         actions = torch.zeros(2 * batch, ACT, requires_grad=True)
         return actions, torch.tensor(log_prob_pi + next_log_prob, requires_grad=True)
 
@@ -294,7 +294,7 @@ def test_termination_stops_bootstrapping_but_truncation_does_not():
     batch["next", "terminated"] = torch.tensor([[True], [False]] * 3)  # ...but only half terminate
     loss.make_value_estimator(gamma=0.9)
     with torch.no_grad():
-        next_action, next_log_prob = loss._sample_actions(batch["next"].select("observation"))
+        next_action, next_log_prob = loss._sample_actions((batch["next"],))
         _, next_psi, next_psi_bar = loss._successor_features(batch, next_action)
         target_q = loss._q_target(batch, next_psi, next_log_prob)  # [n, B]
         # psi's target: the error of a psi equal to phi is gamma (1 - terminated) psi_bar alone

@@ -85,8 +85,8 @@ def test_losses_match_a_hand_computation_with_the_q_target_from_the_online_psi()
         loss.target_qvalue_network_params["net", "out", "weight"].copy_(torch.tensor(target_w).unsqueeze(-1))
     log_prob_pi = [-1.0, -2.0, -3.0]
 
-    def sample(actor_input):  # a~ = 0 with fixed log-probabilities, a' the same
-        batch = actor_input.shape[0]
+    def sample(sources, noise=None):  # a~ = 0 with fixed log-probabilities, a' the same
+        batch = sum(source.shape[0] for source in sources)
         return torch.zeros(batch, ACT, requires_grad=True), torch.tensor((log_prob_pi * 2)[:batch], requires_grad=True)
 
     loss._sample_actions = sample

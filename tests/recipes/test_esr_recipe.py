@@ -211,7 +211,11 @@ def test_kill_and_resume_equals_an_uninterrupted_run(minari_root, tmp_path):
         process.send_signal(signal.SIGKILL)
         process.wait()
         phases.append(read_progress(latest_checkpoint(killed))["phase"])
-    run_recipe(*common, f"run_dir={killed}", "resume=true")
+    # as documented: the folder and resume=true alone; the run goes on with its own settings
+    refused = run_recipe(f"run_dir={killed}", "resume=true", "eval.episodes=3", check=False)
+    assert refused.returncode == 2 and "eval.episodes: 1 -> 3" in refused.stderr, refused.stderr[-2000:]
+    assert "Traceback" not in refused.stderr
+    run_recipe(f"run_dir={killed}", "resume=true", "progress=false")
 
     assert phases[0] == "offline" and phases[1] in ("online", "done")  # one kill in each phase
     a = json.loads((straight / "summary.json").read_text())
@@ -327,6 +331,33 @@ def test_invalid_settings_stop_at_start_up(override, message):
 def test_relabeling_needs_physics():
     with pytest.raises(ConfigError, match="relabeled needs DMC physics"):
         check_config(composed("env=metaworld_drawer", "finetune.data=relabeled"))
+
+
+def test_a_bad_setting_prints_its_message_alone_and_a_failed_start_leaves_no_folders(tmp_path):
+    result = run_recipe("eval.episodes=0", f"run_dir={tmp_path / 'runs' / 'reacher' / 'esr' / 'seed0'}", check=False)
+    assert result.returncode == 2
+    assert result.stderr == "ConfigError: eval.episodes must be >= 1, got 0. Fix: set eval.episodes to a value >= 1.\n"
+    # a start that fails on a missing dataset: the message (with the command that makes it), no folder behind
+    run_dir = tmp_path / "runs" / "reacher" / "esr" / "seed0"
+    result = run_recipe(
+        "scale=small", f"dataset.root={tmp_path / 'datasets'}", f"run_dir={run_dir}", "threads=1", check=False
+    )
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith("DatasetError: The offline dataset esr-small/reacher-top_left/medium-replay-v0")
+    assert "python recipes/collect_dataset.py env=reacher level=medium-replay frames=20000" in result.stderr
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "datasets").exists()
+
+
+def test_the_recipe_checks_its_settings_before_loading_torch():
+    script = (
+        "import runpy, sys; runpy.run_path('recipes/esr_o2o.py', run_name='recipe');"
+        "from torchrl_esr.train.config import check_config; from torchrl_esr.train.run import open_run;"
+        "import torchrl_esr.train.schema, torchrl_esr.data.names;"
+        "heavy = [m for m in ('torch', 'torchrl', 'dm_control', 'matplotlib', 'gymnasium') if m in sys.modules];"
+        "assert not heavy, heavy"
+    )
+    result = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr[-2000:]
 
 
 def test_missing_dataset_names_the_command_that_makes_it(tmp_path):

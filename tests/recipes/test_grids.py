@@ -14,15 +14,27 @@ from pathlib import Path
 import pytest
 import yaml
 from hydra import compose, initialize_config_dir
-from hydra._internal.config_loader_impl import get_overrides_dirname  # how Hydra names a job's folder
+from hydra._internal.config_loader_impl import get_overrides_dirname  # how Hydra named a job's folder
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper  # how Hydra orders a grid's points
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override
-from omegaconf import OmegaConf
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
+from torchrl_esr.grid_launch import (
+    NAME_MAX,
+    GridLaunch,
+    LostJobWatcher,
+    point_dirname,
+    subdir_override,
+    varied_keys,
+)
+from torchrl_esr.report.archive import restore_finished_runs
+from torchrl_esr.report.sweep import scan_sweep
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.train.config import check_config
 from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
@@ -33,6 +45,16 @@ CONFIG_DIR = REPO / "recipes" / "config"
 TINY_SETTINGS = ["pretrain.steps=40", "finetune.utd_ratio=1", "progress=false"]  # on top of scale=tiny
 TINY = ["scale=tiny", *TINY_SETTINGS]
 EXPERIMENTS = sorted(path.stem for path in (CONFIG_DIR / "experiment").glob("*.yaml"))
+ARCHIVES = sorted(path.parent for path in (REPO / "benchmarks" / "results").glob("*/multirun.yaml"))
+# issue 36: an ad-hoc grid with these fixed overrides failed on every point with "File name too long"
+ISSUE_FIXED = [
+    "env=reacher", "network.num_members=2", "network.sf_cells=[16]", "network.head_cells=[16]",
+    "network.actor_cells=[16]", "pretrain.steps=40", "pretrain.eval_every=20", "pretrain.checkpoint_every=20",
+    "pretrain.log_every=10", "pretrain.batch_size=32", "finetune.batch_size=32", "finetune.frames_per_batch=250",
+    "finetune.segment_episodes=1", "finetune.frames=500", "finetune.eval_every=500", "eval.episodes=1",
+    "progress=false",
+]  # fmt: skip
+LONG = {"logger.project": ("p" * 150, "q" * 150), "logger.group": ("g" * 150, "h" * 150)}  # swept values alone > 255
 
 
 def grid_axes(experiment: str) -> list[list[Override]]:
@@ -53,10 +75,26 @@ def as_strings(experiment: str, point: list[Override]) -> list[str]:
     return [f"experiment={experiment}", *(o.input_line for o in point)]
 
 
-def sweep_folder(overrides: list[str]) -> Path:
+def grid_config(*overrides: str) -> DictConfig:
+    """The config a multirun of the recipe starts from, as its launching process composes it."""
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return GlobalHydra.instance().hydra.compose_config("esr_o2o", list(overrides), run_mode=RunMode.MULTIRUN)
+
+
+def job_folder(job: list[str], keys: list[str], *hydra_overrides: str) -> Path:
+    """A grid job's folder as the job resolves it: its overrides composed with the launch's subdir override."""
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        overrides = [*hydra_overrides, subdir_override(keys), *job]
         cfg = compose(config_name="esr_o2o", overrides=overrides, return_hydra_config=True)
-    return Path(cfg.hydra.sweep.dir) / cfg.hydra.job.override_dirname
+    return Path(cfg.hydra.sweep.dir) / cfg.hydra.sweep.subdir
+
+
+def hydra_dirname(job: list[str], settings: DictConfig) -> str:
+    """The folder name Hydra itself gives a job (``hydra.job.override_dirname``), which grids had before."""
+    parsed = OverridesParser.create().parse_overrides(job)
+    return get_overrides_dirname(
+        parsed, exclude_keys=list(settings.exclude_keys), item_sep=settings.item_sep, kv_sep=settings.kv_sep
+    )
 
 
 def test_the_paper_grids_are_declared():
@@ -72,28 +110,52 @@ def test_every_grid_is_listed_in_the_grids_page():
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_every_grid_point_gets_its_own_folder(experiment):
-    # Hydra names a job's folder from its overrides alone (get_overrides_dirname, with the job config's
-    # exclude_keys): checked against full composes on points that between them take every value of
+def test_every_grid_point_gets_its_own_folder_named_by_the_swept_keys(experiment):
+    # The folder name is the point's values of the keys the sweep varies (grid_launch.point_dirname):
+    # checked against the folders full composes resolve on points that between them take every value of
     # every axis, then applied to the whole product, which composing point by point would take minutes.
+    keys = varied_keys(grid_config(f"experiment={experiment}"))
     axes = grid_axes(experiment)
+    assert keys == [axis[0].key_or_group for axis in axes if len(axis) > 1]  # the sweep's order
     covering = [[axis[i % len(axis)] for axis in axes] for i in range(max(map(len, axes)))]
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        naming = compose(config_name="esr_o2o", overrides=[f"experiment={experiment}"], return_hydra_config=True).hydra
-    settings = naming.job.config.override_dirname
+    sweep_dir = Path("multirun") / experiment
 
     def folder(point: list[Override]) -> Path:
-        return Path(naming.sweep.dir) / get_overrides_dirname(
-            point, exclude_keys=list(settings.exclude_keys), item_sep=settings.item_sep, kv_sep=settings.kv_sep
-        )
+        return sweep_dir / point_dirname(as_strings(experiment, point), keys)
 
-    assert [sweep_folder(as_strings(experiment, point)) for point in covering] == [folder(p) for p in covering]
+    assert [job_folder(as_strings(experiment, point), keys) for point in covering] == [folder(p) for p in covering]
     points = grid_points(experiment)
     assert len({folder(point) for point in points}) == len(points)
-    assert Path(naming.sweep.dir) == Path("multirun") / experiment
+    assert all([item.split("=")[0] for item in folder(point).name.split(",")] == keys for point in points)
     # settings that do not change the experiment do not change the folder
     first = as_strings(experiment, points[0])
-    assert sweep_folder([*first, "resume=auto", "progress=false", "threads=2"]) == folder(points[0])
+    assert job_folder([*first, "resume=auto", "progress=false", "threads=2"], keys) == folder(points[0])
+
+
+def test_the_grid_that_failed_on_long_names_is_named_by_its_swept_keys_alone():
+    keys = varied_keys(grid_config(*ISSUE_FIXED, "algo=esr,sac", "seed=0,1", "dataset.root=/tmp/d"))
+    assert keys == ["algo", "seed"]
+    job = [*ISSUE_FIXED, "algo=sac", "seed=1", "dataset.root=/tmp/d"]
+    assert len(hydra_dirname(job, grid_config().hydra.job.config.override_dirname).encode()) > NAME_MAX  # Errno 36
+    assert job_folder(job, keys) == Path("multirun/adhoc/algo=sac,seed=1")
+    # an axis narrowed to one value on the command line keeps the key that the experiment sweeps
+    assert varied_keys(grid_config("experiment=exploration_compare", "algo=esr_author")) == ["seed", "algo", "env"]
+
+
+def test_a_grid_whose_swept_values_alone_are_too_long_gets_short_stable_hashed_names(tmp_path):
+    sweeps = [f"{key}={','.join(values)}" for key, values in LONG.items()]
+    keys = varied_keys(grid_config("experiment=reward_gap", *sweeps))
+    assert keys == ["algo", "seed", *LONG]
+    jobs = [
+        ["experiment=reward_gap", "algo=esr", "seed=0", f"logger.project={project}", f"logger.group={group}"]
+        for project, group in itertools.product(*LONG.values())
+    ]
+    names = [job_folder(job, keys).name for job in jobs]
+    assert len(set(names)) == 4 and all(len(name.encode()) <= NAME_MAX for name in names)
+    assert all(name.startswith("algo=esr,seed=0,logger.project=") and "sha256-" in name for name in names)
+    assert [job_folder(job, keys).name for job in jobs] == names  # stable: a requeue finds its folder
+    for name in names:
+        (tmp_path / name).mkdir()  # the file system takes it
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
@@ -170,6 +232,103 @@ def test_an_axis_narrowed_on_the_command_line_runs_a_subset_of_the_grid_in_its_o
     assert narrowed == [point for point in full if "algo=esr_author" not in point]
     assert len(full) == 125 and len(narrowed) == 100
     assert narrowed[0][0] == narrowed[19][0] == "seed=3" and narrowed[20][0] == "seed=4"
+
+
+APP = f"""
+import json
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+
+import torchrl_esr.train  # the config schema
+
+
+@hydra.main(config_path={str(CONFIG_DIR)!r}, config_name="esr_o2o", version_base="1.3")
+def main(cfg):
+    hydra_cfg = HydraConfig.get()
+    Path(hydra_cfg.runtime.output_dir, "job.json").write_text(json.dumps(list(hydra_cfg.overrides.task)))
+
+
+main()
+"""
+
+
+@pytest.mark.parametrize(
+    ("swept", "names"),
+    [
+        (["algo=esr,sac", "seed=0,1"], [f"algo={a},seed={s}" for a in ("esr", "sac") for s in (0, 1)]),
+        ([f"{key}={','.join(values)}" for key, values in LONG.items()], None),
+    ],
+    ids=["issue_grid", "long_swept_values"],
+)
+def test_a_multirun_puts_each_job_in_the_folder_of_its_swept_values(tmp_path, swept, names):
+    # A Hydra app on the recipe's config, each job recording its overrides: the callback, the
+    # override it appends and the resolver in the launcher's worker processes, end to end.
+    (tmp_path / "app.py").write_text(APP)
+    sweep = tmp_path / "sweep"
+    command = [sys.executable, str(tmp_path / "app.py"), "-m", "hydra/launcher=local", f"hydra.sweep.dir={sweep}"]
+    done = subprocess.run([*command, *ISSUE_FIXED, *swept], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    jobs = {path.parent.name: json.loads(path.read_text()) for path in sweep.glob("*/job.json")}
+    assert len(jobs) == 4 and all(len(job) == len(ISSUE_FIXED) + 2 for job in jobs.values())
+    keys = [line.split("=")[0] for line in swept]
+    assert {name: point_dirname(job, keys) for name, job in jobs.items()} == {name: name for name in jobs}
+    if names is not None:
+        assert sorted(jobs) == names
+    assert all(len(name.encode()) <= NAME_MAX for name in jobs)
+
+
+def _restored(archive: Path, sweep_dir: Path) -> DictConfig:
+    """``archive``'s runs restored into ``sweep_dir``; returns its ``multirun.yaml`` (the config it started from)."""
+    restore_finished_runs(archive, sweep_dir)
+    return OmegaConf.create(yaml.safe_load((archive / "multirun.yaml").read_text()))
+
+
+def _resolved_subdir(sweep_dir: Path, job: list[str], keys: list[str], settings: DictConfig) -> str:
+    """``hydra.sweep.subdir`` as a job of ``job``'s overrides in ``sweep_dir`` resolves it (the Hydra keys it reads)."""
+    hydra = {
+        "sweep": {"dir": str(sweep_dir), "subdir": subdir_override(keys).split("=", 1)[1]},
+        "overrides": {"task": job},
+        "job": {"override_dirname": hydra_dirname(job, settings), "config": {"override_dirname": settings}},
+    }
+    return OmegaConf.create({"hydra": hydra}).hydra.sweep.subdir
+
+
+@pytest.mark.parametrize("archive", ARCHIVES, ids=lambda path: path.name)
+def test_archived_grids_restored_resolve_to_their_folders_and_report_as_before(archive, tmp_path):
+    # The archives' folders carry Hydra's names (every non-excluded override). A restored grid's job
+    # resolves its own folder there (resume by rerun), the report places every run, and a point
+    # the archive lacks gets the new name.
+    grid = _restored(archive, tmp_path)
+    keys = varied_keys(grid)
+    settings = grid.hydra.job.config.override_dirname
+    runs = sorted(path.parent for path in tmp_path.glob("*/summary.json"))
+    assert runs
+    for run in runs:
+        job = yaml.safe_load((run / "overrides.yaml").read_text())
+        assert hydra_dirname(job, settings) == run.name
+        assert _resolved_subdir(tmp_path, job, keys, settings) == run.name
+        unseen = [*(o for o in job if not o.startswith("seed=")), "seed=99"]
+        assert _resolved_subdir(tmp_path, unseen, keys, settings) == point_dirname(unseen, keys)
+    sweep = scan_sweep(tmp_path)
+    assert len(sweep.by_status("finished")) + len(sweep.unexpected) == len(runs)
+    assert not sweep.duplicates and not sweep.unreadable
+
+
+def test_the_grid_callback_names_the_folders_and_on_slurm_watches_for_lost_jobs(monkeypatch):
+    from submitit.slurm import slurm
+
+    monkeypatch.setattr(slurm.SlurmJob, "watcher", slurm.SlurmJob.watcher)  # put back after the test
+    config = grid_config("hydra/launcher=slurm", *ISSUE_FIXED, "algo=esr,sac", "seed=0,1")
+    GridLaunch().on_multirun_start(config=config)
+    appended = OmegaConf.to_container(config.hydra.overrides.hydra)[-1]  # unresolved, as Hydra reads it
+    assert appended == "hydra.sweep.subdir=${grid_point_dir:'algo','seed'}"
+    assert isinstance(slurm.SlurmJob.watcher, LostJobWatcher)
+
+    config = grid_config("hydra.sweep.subdir=by_hand", "algo=esr,sac")
+    GridLaunch().on_multirun_start(config=config)
+    assert OmegaConf.to_container(config.hydra.overrides.hydra) == ["hydra.sweep.subdir=by_hand"]
 
 
 def test_slurm_launcher_composes_with_overridable_resources():
@@ -337,25 +496,25 @@ def minari_root(tmp_path_factory):
 
 @pytest.mark.slow
 def test_a_tiny_grid_runs_in_parallel_once_and_reports(minari_root, tmp_path):
-    settings = OmegaConf.from_dotlist([*TINY_SETTINGS, "experiment_name=tiny"])
-    (tmp_path / "conf" / "experiment").mkdir(parents=True)
-    (tmp_path / "conf" / "experiment" / "tiny.yaml").write_text(
-        "# @package _global_\ndefaults:\n  - override /scale: tiny\n" + OmegaConf.to_yaml(settings)
-    )
+    # issue 36's ad-hoc grid: 17 fixed overrides, which Hydra's folder names could not hold
     sweep = tmp_path / "sweep"
-    grid = [
-        "--config-dir", str(tmp_path / "conf"), "-m", "experiment=tiny", "hydra/launcher=local",
-        f"hydra.sweep.dir={sweep}", "algo=esr,sac", "seed=0,1",
-    ]  # fmt: skip
-    datasets = {"MINARI_DATASETS_PATH": str(minari_root)}
-    first = _recipe(*grid, env=datasets)
+    grid = ["-m", "hydra/launcher=local", f"hydra.sweep.dir={sweep}", *ISSUE_FIXED, f"dataset.root={minari_root}",
+            "algo=esr,sac", "seed=0,1"]  # fmt: skip
+    first = _recipe(*grid)
     assert first.returncode == 0, first.stderr[-3000:]
     summaries = sorted(sweep.glob("*/summary.json"))
     assert [path.parent.name for path in summaries] == [
         f"algo={algo},seed={seed}" for algo in ("esr", "sac") for seed in (0, 1)
     ]
+    recorded = yaml.safe_load((sweep / "algo=esr,seed=0" / "overrides.yaml").read_text())
+    assert [line.split("=")[0] for line in recorded] == [
+        *(line.split("=")[0] for line in ISSUE_FIXED),
+        "dataset.root",
+        "algo",
+        "seed",
+    ]  # every override, the fixed ones too
     stamps = [path.stat().st_mtime_ns for path in summaries]
-    again = _recipe(*grid, env=datasets)
+    again = _recipe(*grid)
     assert again.returncode == 0 and again.stdout.count("already finished") == 4
     assert [path.stat().st_mtime_ns for path in summaries] == stamps  # nothing trained, nothing rewritten
 
@@ -367,6 +526,24 @@ def test_a_tiny_grid_runs_in_parallel_once_and_reports(minari_root, tmp_path):
     text = (sweep / "report" / "report.md").read_text()
     stopped = text.split("### Stopped (1)")[1].split("###")[0]
     assert "seed=1" in stopped and "resumes it" in stopped
+
+
+@pytest.mark.slow
+def test_a_restored_archived_grid_resumes_by_rerun_training_nothing(tmp_path):
+    restore_finished_runs(REPO / "benchmarks" / "results" / "claim_pilot", tmp_path)
+
+    def files() -> dict[Path, int]:  # all but the grid's multirun.yaml and the lock each job takes
+        return {
+            path: path.stat().st_mtime_ns
+            for path in tmp_path.rglob("*")
+            if path.is_file() and path.name not in ("multirun.yaml", ".lock")
+        }
+
+    before = files()
+    again = _recipe("-m", "experiment=claim_pilot", "hydra/launcher=local", f"hydra.sweep.dir={tmp_path}")
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert again.stdout.count("already finished") == 4
+    assert files() == before  # in the archive's folders (Hydra's names), nothing trained or rewritten
 
 
 @pytest.mark.slow

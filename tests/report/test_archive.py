@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from torchrl_esr.errors import ConfigError
+from torchrl_esr.grid_launch import HASH_PREFIX, point_dirname
 from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
 from torchrl_esr.train.run_dir import RunDirectory
 
@@ -92,3 +93,15 @@ def test_a_filtered_restore_seeds_another_grid_with_the_points_it_shares(tmp_pat
         assert run.finished
     with pytest.raises(ConfigError, match="seed: 0 -> 1"):
         RunDirectory.open(other_grid / "algo=esr,seed=0", {**renamed, "seed": 1}, resume=None, in_grid=True)
+
+
+def test_folders_of_any_name_are_archived_and_restored_under_their_names(tmp_path):
+    # grid_launch's names (the swept keys, a hash past 255 bytes) beside Hydra's older ones
+    sweep, archive, restored = tmp_path / "sweep", tmp_path / "archive", tmp_path / "restored"
+    long = [f"logger.project={'p' * 150}", f"logger.group={'g' * 150}", "seed=0"]
+    names = [point_dirname(long, ["logger.project", "logger.group", "seed"]), "seed=1", "algo=esr,env=reacher,seed=2"]
+    for name in names:
+        _run(sweep / name, finished=True)
+    assert HASH_PREFIX in names[0]
+    assert {path.name for path in archive_finished_runs(sweep, archive)} == set(names)
+    assert {path.name for path in restore_finished_runs(archive, restored)} == set(names)

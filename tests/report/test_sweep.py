@@ -17,6 +17,7 @@ import yaml
 import torchrl_esr.report.sweep as sweep_module
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
+from torchrl_esr.grid_launch import HASH_PREFIX
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
 from torchrl_esr.report.sweep import (
     ALL_SHARED,
@@ -134,6 +135,21 @@ def test_every_grid_point_gets_its_status(sweep_dir):
         ("sac", 3): "missing",
     }
     assert {r.point.level for r in sweep.records} == {LEVEL}
+
+
+def test_points_are_placed_by_what_their_folders_hold_whatever_the_folders_names(sweep_dir):
+    # grid_launch's names (the swept keys alone, a hash where too long) beside Hydra's older ones
+    os.rename(sweep_dir / "algo=esr,env=reacher,seed=0", sweep_dir / "algo=esr,seed=0")
+    os.rename(sweep_dir / "algo=sac,env=reacher,seed=2", sweep_dir / f"algo=sac,{HASH_PREFIX}0123456789abcdef")
+    sweep = scan_sweep(sweep_dir)
+    assert statuses(sweep) == {
+        **{("esr", seed): "finished" for seed in range(4)},
+        ("sac", 0): "finished",
+        ("sac", 1): "running",
+        ("sac", 2): "stopped",
+        ("sac", 3): "missing",
+    }
+    assert not sweep.duplicates and not sweep.unexpected and not sweep.unreadable
 
 
 def test_an_empty_grid_folder_is_a_failed_point(sweep_dir):

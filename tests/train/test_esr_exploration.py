@@ -5,10 +5,10 @@ import math
 
 import pytest
 import torch
-from tensordict import TensorDict
+from train_fakes import random_batch
 
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
-from torchrl_esr.objectives import ESRLoss
+from torchrl_esr.objectives import ESRLoss, OptimisticESRLoss
 from torchrl_esr.train.agent import ESRAgent
 from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 
@@ -32,21 +32,7 @@ def make_agent(seed=0, **options):
 
 
 def make_batch(batch=8, seed=None):
-    generator = None if seed is None else torch.Generator().manual_seed(seed)
-    done = torch.zeros(batch, 1, dtype=torch.bool)
-    return TensorDict(
-        {
-            "observation": torch.randn(batch, OBS, generator=generator),
-            "action": torch.rand(batch, ACT, generator=generator) * 2 - 1,
-            "next": {
-                "observation": torch.randn(batch, OBS, generator=generator),
-                "reward": torch.randn(batch, 1, generator=generator),
-                "done": done.clone(),
-                "terminated": done,
-            },
-        },
-        [batch],
-    )
+    return random_batch(batch, OBS, ACT, seed=seed)
 
 
 def snapshot(params):
@@ -66,7 +52,7 @@ def test_default_options_switch_as_before():
     actor, qvalue = snapshot(loss.actor_network_params), snapshot(loss.qvalue_network_params)
     log_alpha = loss.log_alpha.detach().clone()
     agent.start_finetuning()
-    assert not loss.optimistic and "optimism_step" not in loss.state_dict()
+    assert not isinstance(loss, OptimisticESRLoss) and "optimism_step" not in loss.state_dict()
     assert torch.equal(loss.log_alpha, log_alpha)
     for before, params in ((actor, loss.actor_network_params), (qvalue, loss.qvalue_network_params)):
         assert all(torch.equal(before[key], value) for key, value in params.items(True, True))
@@ -108,20 +94,23 @@ def actor_terms_on(loss, q):
 )
 def test_optimistic_actor_loss_is_the_hand_computation(optimistic, step, expected_q):
     nets = networks()
-    loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.5, optimism_updates=4)
-    loss.optimistic = optimistic
-    loss.optimism_step.fill_(step)
+    loss = OptimisticESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.5, optimism_updates=4)
+    if optimistic:
+        loss.start_optimism()
+        loss.optimism_step.fill_(step)
     expected = 1.0 * LOG_PROB - torch.tensor(expected_q)  # alpha_init = 1
     torch.testing.assert_close(actor_terms_on(loss, Q), expected)
 
 
 def test_optimism_beta_anneals_linearly_to_zero():
     nets = networks()
-    loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.8, optimism_updates=4)
+    loss = OptimisticESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.8, optimism_updates=4)
+    loss.start_optimism()
     for step, beta in ((0, 0.8), (1, 0.6), (2, 0.4), (3, 0.2), (4, 0.0), (10, 0.0)):
         loss.optimism_step.fill_(step)
         torch.testing.assert_close(loss.optimism_coef, torch.tensor(beta))
-    constant = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.8)
+    constant = OptimisticESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.8)
+    constant.start_optimism()
     constant.optimism_step.fill_(1000)
     torch.testing.assert_close(constant.optimism_coef, torch.tensor(0.8))
 
@@ -129,9 +118,9 @@ def test_optimism_beta_anneals_linearly_to_zero():
 def test_only_online_updates_advance_the_optimism_schedule():
     agent = make_agent(optimism_beta=1.0, optimism_updates=10)
     pretrain(agent)
-    assert not agent.loss.optimistic and agent.loss.optimism_step.item() == 0
+    assert not agent.loss.optimistic and "optimism_step" not in agent.loss.state_dict()  # pre-training: ESR's
     agent.start_finetuning()
-    assert agent.loss.optimistic
+    assert agent.loss.optimistic and agent.loss.optimism_step.item() == 0
     pretrain(agent, steps=4)
     assert agent.loss.optimism_step.item() == 4
     torch.testing.assert_close(agent.loss.optimism_coef, torch.tensor(0.6))
@@ -141,14 +130,13 @@ def test_an_optimistic_fine_tuning_loads_a_pre_training_without_optimism_and_bac
     # the exploration screen's options fine-tune the pre-training of the paper's method (shared_pretraining)
     nets = networks()
     plain = ESRLoss(nets.actor, nets.successor_features, nets.qvalue)
-    optimistic = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.5, optimism_updates=4)
-    optimistic.optimism_step.fill_(3)
-    optimistic.load_state_dict(plain.state_dict())
-    assert optimistic.optimism_step.item() == 0  # the schedule starts at the switch
-    torch.testing.assert_close(optimistic.optimism_coef, torch.tensor(0.5))
-
-    plain.load_state_dict(optimistic.state_dict())  # saved at the switch (step 0): loads
-    assert "optimism_step" not in plain.state_dict()
+    optimistic = OptimisticESRLoss(
+        nets.actor, nets.successor_features, nets.qvalue, optimism_beta=0.5, optimism_updates=4
+    )
+    optimistic.load_state_dict(plain.state_dict())  # before the switch the two losses hold the same state
+    plain.load_state_dict(optimistic.state_dict())
+    optimistic.start_optimism()
+    torch.testing.assert_close(optimistic.optimism_coef, torch.tensor(0.5))  # the schedule starts at the switch
     optimistic.optimism_step.fill_(2)
     with pytest.raises(RuntimeError, match='Unexpected key.*"optimism_step"'):
         plain.load_state_dict(optimistic.state_dict())  # mid-schedule: not a pre-training
@@ -156,13 +144,13 @@ def test_an_optimistic_fine_tuning_loads_a_pre_training_without_optimism_and_bac
 
 def test_optimism_needs_two_heads_and_a_valid_schedule():
     nets = networks(ensemble="vanilla")
-    with pytest.raises(ValueError, match="optimism_beta must be >= 0"):
-        ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=-1.0)
+    with pytest.raises(ValueError, match="optimism_beta must be > 0"):
+        OptimisticESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=-1.0)
     with pytest.raises(ValueError, match="optimism_updates"):
-        ESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=1.0, optimism_updates=0)
+        OptimisticESRLoss(nets.actor, nets.successor_features, nets.qvalue, optimism_beta=1.0, optimism_updates=0)
     one = make_esr_networks(*specs_from_dims(OBS, ACT), num_members=1, sf_cells=(8,), head_cells=(8,))
     with pytest.raises(ValueError, match="at least two Q heads"):
-        ESRLoss(one.actor, one.successor_features, one.qvalue, optimism_beta=1.0)
+        OptimisticESRLoss(one.actor, one.successor_features, one.qvalue, optimism_beta=1.0)
 
 
 # ------------------------------------------------------------------ (c) re-initialisation

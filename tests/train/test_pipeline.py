@@ -31,7 +31,7 @@ class FakeAgent:
         self.updates, self.switches = 0, 0
         self.policy = TensorDictModule(lambda obs: torch.zeros(*obs.shape[:-1], 1), ["observation"], ["action"])
 
-    def update(self, batch):
+    def update(self, batch, *, diagnostics=True):
         self.updates += 1
         return TensorDict({"loss_qvalue": torch.tensor(float(self.updates))}, [])
 

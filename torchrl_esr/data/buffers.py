@@ -31,6 +31,7 @@ from torchrl.envs.transforms import ExcludeTransform, Transform
 
 from torchrl_esr.data.dataset import OfflineDataset
 from torchrl_esr.data.errors import DatasetError
+from torchrl_esr.data.names import FINETUNE_MODES
 from torchrl_esr.data.ted import TRANSITION_KEYS
 
 __all__ = [
@@ -42,8 +43,6 @@ __all__ = [
     "make_online_buffer",
     "relabel_dataset",
 ]
-
-FINETUNE_MODES = ("online", "relabeled", "symmetric")
 
 Relabel = tuple[str, str] | Callable[[np.ndarray, np.ndarray], np.ndarray]
 

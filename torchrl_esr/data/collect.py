@@ -41,7 +41,8 @@ from tqdm.auto import tqdm
 
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.minari_io import minari_dataset_dir, write_datasets
-from torchrl_esr.data.ted import TRANSITION_KEYS, make_transitions
+from torchrl_esr.data.names import LEVELS, SCRIPTED_LEVEL, dataset_id
+from torchrl_esr.data.ted import TRANSITION_KEYS, episode_starts, make_transitions
 from torchrl_esr.envs.registry import DMC_FAMILIES
 from torchrl_esr.errors import ConfigError
 
@@ -57,8 +58,6 @@ __all__ = [
     "write_levels",
 ]
 
-LEVELS = ("medium", "medium-replay", "expert", "replay")
-SCRIPTED_LEVEL = "scripted"
 _STORED_KEYS = (*TRANSITION_KEYS, "episode", "physics", ("next", "physics"))
 
 
@@ -98,15 +97,6 @@ class TD3Settings:
                 f"TD3 collection settings out of range: {', '.join(wrong)}. Fix: counts, widths and rates > 0 "
                 "(init_random_frames and the noise >= 0), tau and gamma in (0, 1]; the defaults are UTDS's."
             )
-
-
-def dataset_id(family: str, task: str, level: str, version: int = 0, namespace: str = "esr") -> str:
-    """The Minari id of a collected dataset, e.g. ``esr/reacher-top_left/expert-v0``.
-
-    ``namespace`` keeps datasets collected with different budgets apart (the recipe's
-    scales use ``esr-demo``, ``esr-small`` and ``esr``).
-    """
-    return f"{namespace}/{family}-{task}/{level}-v{version}"
 
 
 def project_level(family: str, level: str) -> str:
@@ -338,13 +328,26 @@ def write_levels(
 
 
 def _summary(data: TensorDict) -> dict:
-    """Size and return facts of a level, stored in its metadata."""
+    """Size and return facts of a level, stored in its metadata: ``episodes`` as Minari counts them
+    (a level cut mid-episode, ``medium-replay``, ends with a partial one), ``complete_episodes``
+    those that reach their end, over which ``mean_return`` is taken."""
     returns = episode_returns(data)
     return {
         "transitions": int(data.shape[0]),
-        "episodes": len(returns),
+        "episodes": len(episode_starts(data)),
+        "complete_episodes": len(returns),
         "mean_return": float(returns.mean()) if len(returns) else float("nan"),
     }
+
+
+def _episodes_text(meta: dict) -> str:
+    """``"8 episodes, mean return 43.57"``, or ``"5 episodes (4 complete), mean return ..."`` where
+    the last is cut short."""
+    episodes, complete = meta["episodes"], meta["complete_episodes"]
+    text = f"{episodes} episode{'' if episodes == 1 else 's'}" + (
+        f" ({complete} complete)" if complete < episodes else ""
+    )
+    return text + (f", mean return {meta['mean_return']:.2f}" if complete else ", no complete episode")
 
 
 def collect_td3_levels(
@@ -367,7 +370,8 @@ def collect_td3_levels(
 
     Returns:
         ``{level: dataset folder}`` for :data:`LEVELS`; each dataset's metadata holds
-        ``level``, ``transitions``, ``episodes``, ``mean_return`` and the settings.
+        ``level``, ``transitions``, ``episodes`` (as Minari counts them), ``complete_episodes``,
+        ``mean_return`` (over the complete ones) and the settings.
     """
     from torchrl_esr.envs import make_env as _make_env
 
@@ -417,7 +421,7 @@ def collect_td3_levels(
     for level, (_, meta) in written.items():
         print(
             f"{dataset_id(family, task, level, version, namespace)}: {meta['transitions']} transitions, "
-            f"{meta['episodes']} episodes, mean return {meta['mean_return']:.2f}"
+            f"{_episodes_text(meta)}"
         )
     return paths
 
@@ -490,10 +494,7 @@ def collect_scripted(
         namespace=namespace,
         overwrite=overwrite,
     )
-    print(
-        f"{did}: {meta['transitions']} transitions, {episodes} episodes, mean return "
-        f"{meta['mean_return']:.1f}, success rate {meta['success_rate']:.2f}"
-    )
+    print(f"{did}: {meta['transitions']} transitions, {_episodes_text(meta)}, success rate {meta['success_rate']:.2f}")
     return paths
 
 

@@ -20,12 +20,11 @@ from torchrl_esr.data.minari_io import (
     open_hdf5,
     read_minari,
 )
+from torchrl_esr.data.names import NO_DATASET
 from torchrl_esr.data.ted import make_transitions
 from torchrl_esr.data.validation import validate_transitions
 
 __all__ = ["NO_DATASET", "OBS_STD_FLOOR", "OfflineDataset", "load_dataset"]
-
-NO_DATASET = "none"  # dataset.kind (and OfflineDataset.dataset_id) of a run without offline data
 
 # Observation dimensions that (almost) never change get this std, so normalising them
 # does not blow up tiny numerical noise.

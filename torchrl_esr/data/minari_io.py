@@ -162,9 +162,20 @@ def _jsonable(value):
     return json.loads(json.dumps(value, default=lambda x: x.tolist() if hasattr(x, "tolist") else str(x)))
 
 
+LOCAL_DATASET_NOTE = (
+    "A local dataset, not on Minari's servers: `minari download` cannot fetch it (the download line below "
+    "is Minari's for every dataset). Copy its folder, or make it again with `python recipes/collect_dataset.py` "
+    "and the settings below."
+)
+
+
 def _describe(dataset_id: str, metadata: dict, env_spec, eval_env_spec, requirements) -> str:
-    """Minari's ``description`` (printed by ``minari show``): how the data were made and what they need."""
-    lines = [f"torchrl_esr dataset `{dataset_id}`, made with `{metadata.get('algorithm', 'torchrl_esr')}`."]
+    """Minari's ``description`` (printed first by ``minari show``): where the data come from, how they
+    were made and what they need."""
+    lines = [
+        f"torchrl_esr dataset `{dataset_id}`, made with `{metadata.get('algorithm', 'torchrl_esr')}`.",
+        LOCAL_DATASET_NOTE,
+    ]
     if env_spec is not None:
         lines.append(f"Collected on `{env_spec.id}` (kwargs `{env_spec.kwargs}`).")
     if eval_env_spec is not None:

@@ -8,7 +8,13 @@ then finds the datasets written. The collection seed is a setting of its own
 (``dataset.collect_seed``), never a run's seed, so every job of a grid asks for the same
 data. The datasets are renamed into place complete, with checksums
 (:func:`~torchrl_esr.data.minari_io.write_datasets`); a project id without them is
-refused rather than read.
+refused rather than read. Datasets that exist are read without taking the lock (a folder of
+committed datasets, ``benchmarks/datasets``, stays as it is).
+
+A missing dataset is collected on the spot with ``dataset.collect_if_missing=true`` (the
+``tiny`` and ``demo`` scales and the grids set it), saying so first, with a progress bar and
+the time left; otherwise the run stops with the exact command that makes it
+(:func:`collect_command`).
 """
 
 from __future__ import annotations
@@ -31,7 +37,7 @@ from torchrl_esr.data.minari_io import minari_dataset_dir, minari_root
 if TYPE_CHECKING:
     from torchrl_esr.envs import TaskPair
 
-__all__ = ["collection_lock", "ensure_levels", "lock_path", "offline_dataset"]
+__all__ = ["collect_command", "collection_kwargs", "collection_lock", "ensure_levels", "lock_path", "offline_dataset"]
 
 logger = logging.getLogger(__name__)
 
@@ -83,19 +89,71 @@ def ensure_levels(
     run with ``frames``, ``seed`` and ``kwargs``) happen under :func:`collection_lock`:
     of parallel callers, one collects and the others wait, then find the datasets.
     """
+    paths = {level: minari_dataset_dir(dataset_id(family, task, level, version, namespace), root) for level in levels}
+    if not overwrite and all(path.exists() for path in paths.values()):
+        return paths  # complete (they are renamed into place whole): no lock needed
     with collection_lock(family, task, version=version, namespace=namespace, root=root):
-        paths = {
-            level: minari_dataset_dir(dataset_id(family, task, level, version, namespace), root) for level in levels
-        }
         if overwrite or not all(path.exists() for path in paths.values()):
+            logger.info(
+                "Collecting the offline datasets %s/%s-%s under %s: %d frames on the offline task, once (later runs "
+                "read them).%s",
+                namespace,
+                family,
+                task,
+                minari_root(root),
+                frames,
+                " The progress bar shows the time left." if kwargs.get("progress", True) else "",
+            )
             collect_levels(
                 family, task, frames, seed, root, version=version, namespace=namespace, overwrite=overwrite, **kwargs
             )
     return paths
 
 
-def offline_dataset(dataset_cfg: Mapping, pair: TaskPair) -> OfflineDataset:
-    """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set.
+# The arguments only one kind of collection takes (torchrl_esr.data.collect): TD3 for DMC, the scripted policy.
+_DMC_ONLY = ("td3", "rollout_episodes", "rollout_noise_std", "num_snapshots")
+_METAWORLD_ONLY = ("noise_std",)
+
+
+def collection_kwargs(family: str, collect: Mapping | None) -> dict:
+    """``dataset.collect`` without the entries of the other family's collection (a scale's TD3 settings
+    are DMC's, Meta-World's scripted policy takes ``noise_std``); anything else is passed on, so a
+    misspelt entry fails loudly."""
+    other = _DMC_ONLY if family == "metaworld" else _METAWORLD_ONLY
+    return {key: value for key, value in (collect or {}).items() if key not in other}
+
+
+def collect_command(pair: TaskPair, dataset_cfg: Mapping) -> str:
+    """The ``recipes/collect_dataset.py`` command that writes the project dataset ``dataset_cfg`` asks for,
+    with every collection setting the recipe checks on reading it (frames, seed, TD3 settings).
+
+    Examples:
+        >>> from torchrl_esr.envs import get_task_pair
+        >>> cfg = {"level": "medium-replay", "namespace": "esr-small", "collect_frames": 20000, "collect_seed": 0,
+        ...        "collect": {"td3": {"hidden": 256, "lr": 3.0e-4}}}
+        >>> print(collect_command(get_task_pair("quadruped"), cfg))
+        python recipes/collect_dataset.py env=quadruped level=medium-replay frames=20000 seed=0 namespace=esr-small
+        dmc.td3.hidden=256 dmc.td3.lr=0.0003
+    """
+    group = "metaworld" if pair.family == "metaworld" else "dmc"
+    args = [
+        f"env={pair.name}",
+        f"level={project_level(pair.family, dataset_cfg['level'])}",
+        f"frames={dataset_cfg['collect_frames']}",
+        f"seed={dataset_cfg.get('collect_seed', 0)}",
+        f"namespace={dataset_cfg.get('namespace', 'esr')}",
+    ]
+    if dataset_cfg.get("root"):
+        args.append(f"root={dataset_cfg['root']}")
+    collect = collection_kwargs(pair.family, dataset_cfg.get("collect"))
+    args += [f"{group}.td3.{key}={value}" for key, value in (collect.pop("td3", None) or {}).items()]
+    args += [f"{group}.{key}={value}" for key, value in collect.items()]
+    return "python recipes/collect_dataset.py " + " ".join(args)
+
+
+def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, *, progress: bool = True) -> OfflineDataset:
+    """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set
+    (``progress``: with a progress bar).
 
     ``kind: none`` (``dataset=none``) reads nothing: :meth:`OfflineDataset.empty`. A project
     dataset (``source`` unset) is read only once complete and checked against the config's
@@ -114,10 +172,9 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair) -> OfflineDataset:
         source = dataset_id(pair.family, pair.offline_task, level, namespace=namespace)
         seed = dataset_cfg.get("collect_seed", 0)
         if dataset_cfg.get("collect_if_missing"):
-            collect = dict(dataset_cfg.get("collect") or {})
-            td3 = collect.pop("td3", None)
-            if td3 is not None:
-                collect["settings"] = TD3Settings(**td3)
+            collect = collection_kwargs(pair.family, dataset_cfg.get("collect"))
+            if "td3" in collect:
+                collect["settings"] = TD3Settings(**collect.pop("td3"))
             ensure_levels(
                 pair.family,
                 pair.offline_task,
@@ -126,6 +183,7 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair) -> OfflineDataset:
                 seed,
                 root,
                 namespace=namespace,
+                progress=progress,
                 **collect,
             )
         else:
@@ -136,11 +194,9 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair) -> OfflineDataset:
             if not minari_dataset_dir(source, root).exists():
                 raise DatasetError(
                     f"The offline dataset {source} does not exist under {minari_dataset_dir(source, root).parent}. "
-                    f"Make it with\n    python recipes/collect_dataset.py env={pair.name} "
-                    f"frames={dataset_cfg['collect_frames']} seed={seed} namespace={namespace}"
-                    + (f" root={root}" if root else "")
-                    + "\nor rerun with dataset.collect_if_missing=true, or point dataset.source at a UTDS folder, "
-                    "a D4RL .hdf5 file or a Minari id."
+                    f"Make it with\n    {collect_command(pair, dataset_cfg)}\nor rerun with "
+                    'dataset.collect_if_missing=true to collect it first (README, "Data", gives the times), or '
+                    "point dataset.source at a UTDS folder, a D4RL .hdf5 file or a Minari id."
                 )
     else:
         source = dataset_cfg["source"]
@@ -185,9 +241,13 @@ def _check_collection_settings(dataset: OfflineDataset, dataset_cfg: Mapping) ->
         if stored.get(key) != value
     ]
     if differences:
+        root = dataset_cfg.get("root")
         raise DatasetError(
             f"The dataset {dataset.dataset_id} was collected with other settings than this config asks for "
-            f"({'; '.join(differences)}). Fix: to use this dataset, set dataset.collect_frames, "
-            f"dataset.collect.td3 and dataset.collect_seed to its settings; to collect one with the new "
-            f"settings, give them their own namespace (dataset.namespace=<name>)."
+            f"({'; '.join(differences)}). Fix: to train on it as it is (e.g. a dataset of another scale), read "
+            f"it as a Minari dataset: dataset=minari dataset.source={dataset.dataset_id}"
+            + (f" dataset.root={root}" if root else "")
+            + "; to use it as this scale's, set dataset.collect_frames, dataset.collect.td3 and "
+            "dataset.collect_seed to its settings; to collect one with the new settings, give them their own "
+            "namespace (dataset.namespace=<name>)."
         )

@@ -1,23 +1,16 @@
 """The environments of ESR-O2O: DMC custom tasks, Meta-World, AntMaze, task pairs, relabelling."""
 
-from torchrl_esr.envs.registry import (
-    FAMILIES,
-    TASK_PAIRS,
-    TaskPair,
-    env_dims,
-    episode_length,
-    get_task_pair,
-    make_env,
-)
-from torchrl_esr.envs.relabel import relabel_rewards
+from torchrl_esr._lazy import lazy_package
 
-__all__ = [
-    "FAMILIES",
-    "TASK_PAIRS",
-    "TaskPair",
-    "env_dims",
-    "episode_length",
-    "get_task_pair",
-    "make_env",
-    "relabel_rewards",
-]
+_EXPORTS = {
+    "FAMILIES": "torchrl_esr.envs.registry",
+    "TASK_PAIRS": "torchrl_esr.envs.registry",
+    "TaskPair": "torchrl_esr.envs.registry",
+    "env_dims": "torchrl_esr.envs.registry",
+    "episode_length": "torchrl_esr.envs.registry",
+    "get_task_pair": "torchrl_esr.envs.registry",
+    "make_env": "torchrl_esr.envs.registry",
+    "relabel_rewards": "torchrl_esr.envs.relabel",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

@@ -13,6 +13,10 @@ from torchrl.envs import DoubleToFloat, EnvBase, StepCounter, TransformedEnv
 
 from torchrl_esr.envs import antmaze, dmc, metaworld
 from torchrl_esr.envs.dmc_wrapper import PhysicsDMEnvWrapper
+from torchrl_esr.errors import ConfigError
+from torchrl_esr.third_party import filter_known_warnings
+
+filter_known_warnings()  # again: importing dm_control.composer and gymnasium put their own filters first
 
 DMC_FAMILIES = ("walker", "quadruped", "jaco", "reacher")
 FAMILIES: dict[str, tuple[str, ...]] = {
@@ -112,7 +116,7 @@ TASK_PAIRS: dict[str, TaskPair] = {
 def get_task_pair(name: str) -> TaskPair:
     """Returns the task pair called ``name`` (a key of ``TASK_PAIRS``)."""
     if name not in TASK_PAIRS:
-        raise ValueError(f"Unknown task pair {name!r}; valid names: {sorted(TASK_PAIRS)}.")
+        raise ConfigError(f"Unknown task pair {name!r}; valid names: {sorted(TASK_PAIRS)}.")
     return TASK_PAIRS[name]
 
 

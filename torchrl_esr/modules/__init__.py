@@ -1,24 +1,24 @@
 """TensorDict modules of ESR-O2O: successor-feature and Q-head ensembles, basic features, actor."""
 
-from torchrl_esr.modules.actor import TanhNormalDeterministicAction, deterministic_policy, make_actor
-from torchrl_esr.modules.ensemble import EnsembleLayerNorm, EnsembleLinear, EnsembleMLP
-from torchrl_esr.modules.factory import ENSEMBLE_KINDS, ESRNetworks, make_esr_networks, specs_from_dims
-from torchrl_esr.modules.features import FEATURE_KINDS, BasicFeature
-from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
+from torchrl_esr._lazy import lazy_package
 
-__all__ = [
-    "ENSEMBLE_KINDS",
-    "FEATURE_KINDS",
-    "BasicFeature",
-    "ESRNetworks",
-    "EnsembleLayerNorm",
-    "EnsembleLinear",
-    "EnsembleMLP",
-    "QHeadEnsemble",
-    "SuccessorFeatureEnsemble",
-    "TanhNormalDeterministicAction",
-    "deterministic_policy",
-    "make_actor",
-    "make_esr_networks",
-    "specs_from_dims",
-]
+_EXPORTS = {
+    "ENSEMBLE_KINDS": "torchrl_esr.modules.factory",
+    "FEATURE_KINDS": "torchrl_esr.modules.features",
+    "BasicFeature": "torchrl_esr.modules.features",
+    "ESRNetworks": "torchrl_esr.modules.factory",
+    "EnsembleLayerNorm": "torchrl_esr.modules.ensemble",
+    "EnsembleLinear": "torchrl_esr.modules.ensemble",
+    "EnsembleMLP": "torchrl_esr.modules.ensemble",
+    "QHeadEnsemble": "torchrl_esr.modules.successor",
+    "SuccessorFeatureEnsemble": "torchrl_esr.modules.successor",
+    "TanhNormalDeterministicAction": "torchrl_esr.modules.actor",
+    "deterministic_policy": "torchrl_esr.modules.actor",
+    "make_actor": "torchrl_esr.modules.actor",
+    "make_esr_networks": "torchrl_esr.modules.factory",
+    "specs_from_dims": "torchrl_esr.modules.factory",
+    "tanh_normal_network": "torchrl_esr.modules.actor",
+    "tanh_normal_rsample": "torchrl_esr.modules.actor",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

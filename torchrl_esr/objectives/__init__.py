@@ -1,5 +1,10 @@
 """Loss modules: ESRLoss and the baselines TorchRL lacks."""
 
-from torchrl_esr.objectives.esr import ESRLoss
+from torchrl_esr._lazy import lazy_package
 
-__all__ = ["ESRLoss"]
+_EXPORTS = {
+    "ESRLoss": "torchrl_esr.objectives.esr",
+    "OptimisticESRLoss": "torchrl_esr.objectives.esr_optimistic",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

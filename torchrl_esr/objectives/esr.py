@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Number
 from typing import Literal
@@ -26,6 +27,7 @@ from torchrl.objectives.utils import (
     distance_loss,
 )
 
+from torchrl_esr.modules.actor import tanh_normal_network, tanh_normal_rsample
 from torchrl_esr.modules.ensemble import EnsembleLayerNorm
 from torchrl_esr.modules.features import BasicFeature, FeatureKind
 from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
@@ -121,13 +123,9 @@ class ESRLoss(LossModule):
             vmapped call (same numbers; for checks and benchmarks).
         use_prioritized_weights: weigh per-sample losses by the replay buffer's
             ``priority_weight`` when present (``"auto"``) or never (``False``).
-        optimism_beta: ``beta_0`` of the optimistic actor objective (default 0: off). While
-            :attr:`optimistic` is set (from the switch on), the actor maximises
-            ``mean_k Q_k + beta_t std_k Q_k`` over the heads (sample std) instead of ``min_k Q_k``
-            (``docs/method.md`` section 2.9); needs at least two heads.
-        optimism_updates: ``T``: ``beta_t = beta_0 max(0, 1 - t / T)`` after ``t`` optimistic updates,
-            counted in the ``optimism_step`` buffer (saved with the state dict); ``None``: constant
-            ``beta_0``.
+
+    The optimistic actor screened for the switch (``docs/method.md`` section 2.9) is a subclass,
+    :class:`~torchrl_esr.objectives.esr_optimistic.OptimisticESRLoss`.
 
     ``forward`` returns ``loss_sr`` (0 without graph once psi is frozen), ``loss_qvalue``,
     ``loss_actor``, ``loss_alpha`` and detached diagnostics. :meth:`sr_loss`,
@@ -226,8 +224,6 @@ class ESRLoss(LossModule):
         scalar_output_mode: str | None = None,
         deactivate_vmap: bool = False,
         use_prioritized_weights: bool | Literal["auto"] = "auto",
-        optimism_beta: float = 0.0,
-        optimism_updates: int | None = None,
     ):
         for name, value, choices in (
             ("target", target, ("independent", "min")),
@@ -242,10 +238,6 @@ class ESRLoss(LossModule):
             raise ValueError(f"alpha_init must be positive, got {alpha_init}.")
         if max_alpha is not None and min_alpha is not None and max_alpha < min_alpha:
             raise ValueError(f"max_alpha ({max_alpha}) must be >= min_alpha ({min_alpha}).")
-        if optimism_beta < 0:
-            raise ValueError(f"optimism_beta must be >= 0, got {optimism_beta}.")
-        if optimism_updates is not None and optimism_updates < 1:
-            raise ValueError(f"optimism_updates must be None or >= 1, got {optimism_updates}.")
         super().__init__()
         self._in_keys = None
         self._out_keys = None
@@ -267,8 +259,6 @@ class ESRLoss(LossModule):
         self._batched_q = isinstance(qvalue_network, QHeadEnsemble)
         self.num_members = _ensemble_size(qvalue_network, num_qvalue_nets, "num_qvalue_nets", default=10)
         self.num_sf_members = _ensemble_size(sf_network, num_sf_nets, "num_sf_nets", default=self.num_members)
-        if optimism_beta and self.num_members < 2:
-            raise ValueError("optimism_beta > 0 needs the spread of at least two Q heads; use num_members >= 2.")
         if head_inputs == "own" and self.num_sf_members not in (1, self.num_members):
             raise ValueError(
                 f"The successor-feature ensemble has {self.num_sf_members} members and the Q heads "
@@ -276,6 +266,7 @@ class ESRLoss(LossModule):
             )
 
         self.convert_to_functional(actor_network, "actor_network", create_target_params=delay_actor)
+        self._actor_net = tanh_normal_network(actor_network)  # None: sampled through TorchRL's distribution
         actor_params = list(actor_network.parameters()) if separate_losses else None
         self.convert_to_functional(
             sf_network,
@@ -306,12 +297,6 @@ class ESRLoss(LossModule):
         self._target_entropy = target_entropy
         self.target_entropy_scale = target_entropy_scale
         self._action_spec = action_spec
-
-        self.optimism_beta = optimism_beta
-        self.optimism_updates = optimism_updates
-        self.optimistic = False
-        if optimism_beta:
-            self.register_buffer("optimism_step", torch.zeros((), dtype=torch.long))
 
         if reduction == "none" and scalar_output_mode is None:
             warnings.warn(
@@ -387,26 +372,6 @@ class ESRLoss(LossModule):
         self.sr_frozen = False
 
     # ------------------------------------------------------------------ exploration at the switch
-    @property
-    def optimism_coef(self) -> Tensor:
-        """``beta_t = beta_0 max(0, 1 - t / T)`` of the optimistic actor objective (``docs/method.md`` section 2.9)."""
-        if not self.optimism_beta:
-            return torch.zeros(())
-        if self.optimism_updates is None:
-            return torch.full((), float(self.optimism_beta))
-        return self.optimism_beta * (1 - self.optimism_step / self.optimism_updates).clamp(min=0)
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs) -> None:
-        # optimism_step is fine-tuning's own state: a pre-training saved by a loss without optimism (the
-        # paper's method) starts the schedule at 0, and one saved at step 0 by an optimistic loss loads into
-        # a loss without optimism; a later step is left in place, for load_state_dict to refuse.
-        key = f"{prefix}optimism_step"
-        if self.optimism_beta and key not in state_dict:
-            state_dict[key] = torch.zeros((), dtype=torch.long)
-        elif not self.optimism_beta and key in state_dict and not state_dict[key].any():
-            del state_dict[key]
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
-
     def reset_temperature(self) -> None:
         """alpha back to ``alpha_init`` (``docs/method.md`` section 2.9)."""
         self.log_alpha.data.fill_(math.log(self.alpha_init))
@@ -444,7 +409,7 @@ class ESRLoss(LossModule):
     def make_value_estimator(self, value_type: ValueEstimators = None, **hyperparams):
         """TD(0) targets (``gamma`` defaults to 0.99), or a ``ValueEstimatorBase`` instance or class.
 
-        The next value is computed by the loss and handed to ``value_estimate(..., next_value=...)``.
+        The loss computes the next value and the TD(0) target itself, with the estimator's ``gamma``.
         """
         value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
         if value_type is None:
@@ -526,16 +491,24 @@ class ESRLoss(LossModule):
     def _detached_qvalue_params(self):
         return self.qvalue_network_params.detach()
 
-    def _sf_input(self, tensordict: TensorDictBase, action: Tensor) -> TensorDictBase:
-        """psi's inputs: its state entries from ``tensordict`` and ``action`` under ``tensor_keys.action``."""
-        return tensordict.select(*self._sf_state_keys, strict=False).set(self.tensor_keys.action, action)
+    def _psi(self, sources: Sequence[TensorDictBase], actions: Sequence[Tensor], params: TensorDictBase) -> Tensor:
+        """psi_k for every member on the states of ``sources`` with ``actions``, stacked along the batch.
 
-    def _psi(self, sf_input: TensorDictBase, params: TensorDictBase) -> Tensor:
-        """psi_k for every member: ``[*B] -> [m, *B, d]``."""
+        ``[*B_i]`` each -> ``[m, sum B_i, d]``. A :class:`SuccessorFeatureEnsemble` reads its input tensors
+        straight from the sources (no tensordict is built); a plain module runs vmapped on a tensordict.
+        """
+        keys = self.tensor_keys
         if self._batched_sf:
-            return self.sf_network.features(*(sf_input.get(key) for key in self.sf_network.in_keys), params=params)
+            inputs = [
+                _cat([action if key == keys.action else source.get(key) for source, action in zip(sources, actions)])
+                for key in self.sf_network.in_keys
+            ]
+            return self.sf_network.features(*inputs, params=params)
+        sf_input = torch.cat(
+            [s.select(*self._sf_state_keys, strict=False).set(keys.action, a) for s, a in zip(sources, actions)], 0
+        )
         out = self._vmap_sf_networkN0(sf_input.select(*self.sf_network.in_keys), params)  # [m, *B]
-        return out.get(self.tensor_keys.successor_features)
+        return out.get(keys.successor_features)
 
     def _q(self, psi: Tensor, tensordict: TensorDictBase, params: TensorDictBase) -> Tensor:
         """Q heads on psi ``[m, *B, d]``: ``[n, *B]`` (own member) or ``[n, m, *B]`` (every member)."""
@@ -553,13 +526,33 @@ class ESRLoss(LossModule):
         vmapped = self._vmap_qvalue_networkN0 if shared else self._vmap_qvalue_network00
         return vmapped(q_input, params).get(self.tensor_keys.state_action_value).squeeze(-1)  # [n, *b]
 
-    def _actor_input(self, tensordict: TensorDictBase) -> TensorDictBase:
-        return tensordict.select(*self.actor_network.in_keys)
+    def _sample_actions(self, sources: Sequence[TensorDictBase], noise: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """``a ~ pi(.|s)`` and ``log pi(a|s)`` on the states of ``sources``, stacked: ``[sum B_i, A], [sum B_i]``.
 
-    def _sample_actions(self, actor_input: TensorDictBase) -> tuple[Tensor, Tensor]:
+        A tanh-normal actor (:func:`~torchrl_esr.modules.tanh_normal_network`) is sampled on plain tensors,
+        from ``noise`` when given (standard normal, ``[sum B_i, A]``: what a compiled update draws outside
+        its graph) or a fresh ``torch.randn``; any other actor through its TorchRL distribution.
+        """
+        if self._actor_net is not None:
+            net, key = self._actor_net
+            loc, scale = net(_cat([source.get(key) for source in sources]))  # [sum B_i, A] each
+            return tanh_normal_rsample(loc, scale, torch.randn_like(loc) if noise is None else noise)
+        if noise is not None:
+            raise ValueError("noise= needs a tanh-normal actor on [-1, 1] actions (see tanh_normal_network).")
+        actor_input = torch.cat([source.select(*self.actor_network.in_keys) for source in sources], 0)
         with set_exploration_type(ExplorationType.RANDOM):
             dist = self.actor_network.get_dist(actor_input)  # the module holds the live parameters
         return rsample_and_log_prob(dist)  # [*B, A], [*B]
+
+    def action_noise(self, tensordict: TensorDictBase) -> Tensor | None:
+        """Standard normal draws for :meth:`terms`' ``noise``: ``[2B, A]`` for a tanh-normal actor, else ``None``.
+
+        The same numbers as the draws :meth:`terms` would make itself from the same generator state.
+        """
+        if self._actor_net is None:
+            return None
+        action = tensordict.get(self.tensor_keys.action)  # [B, A]
+        return torch.randn((2 * action.shape[0], *action.shape[1:]), dtype=action.dtype, device=action.device)
 
     def _reduce_members(self, value: Tensor, dims: int) -> Tensor:
         """Combine the ``dims`` leading ensemble dimensions of a per-sample term (``term_reduction``)."""
@@ -572,62 +565,58 @@ class ESRLoss(LossModule):
     ) -> tuple[Tensor, Tensor, Tensor | None]:
         """psi(s, a) (online), psi(s', a') for the Q target and psi_bar(s', a') for psi's own target.
 
-        All ``[m, *B, d]``; the last two carry no gradient. With psi frozen, or with the Q target
-        on the online psi, psi(s, a) and psi(s', a') are one call on the stacked inputs.
+        All ``[m, *B, d]``; the last two carry no gradient. With the Q target on the online psi,
+        psi(s, a) and psi(s', a') are one call on the stacked inputs; with psi frozen its targets
+        equal psi, so no target network is evaluated.
         """
-        sf_input = self._sf_input(tensordict, tensordict.get(self.tensor_keys.action))
-        next_sf_input = self._sf_input(tensordict.get("next"), next_action)
-        if self.sr_frozen:
+        now, after = (tensordict, tensordict.get("next")), (tensordict.get(self.tensor_keys.action), next_action)
+        if self.sr_frozen:  # two calls of B, not one of 2B: each one's activations stay in the CPU's cache
             with torch.no_grad():
-                both = self._psi(torch.cat([sf_input, next_sf_input], 0), self.sf_network_params)  # [m, 2B, d]
-            psi, next_psi = both.chunk(2, dim=1)
+                psi = self._psi(now[:1], after[:1], self.sf_network_params)  # [m, B, d]
+                next_psi = self._psi(now[1:], after[1:], self.sf_network_params)
             return psi, next_psi, next_psi
         if self.next_features_for_q == "online":
-            psi, next_psi = self._psi(torch.cat([sf_input, next_sf_input], 0), self.sf_network_params).chunk(2, dim=1)
+            psi, next_psi = self._psi(now, after, self.sf_network_params).chunk(2, dim=1)
             next_psi = next_psi.detach()  # [m, B, d]
         else:
-            psi = self._psi(sf_input, self.sf_network_params)  # [m, B, d]
+            psi = self._psi(now[:1], after[:1], self.sf_network_params)  # [m, B, d]
             next_psi = None
         next_psi_bar = None
         if with_target or next_psi is None:
             with torch.no_grad():
-                next_psi_bar = self._psi(next_sf_input, self.target_sf_network_params)  # [m, B, d]
+                next_psi_bar = self._psi(now[1:], after[1:], self.target_sf_network_params)  # [m, B, d]
         return psi, (next_psi_bar if next_psi is None else next_psi), next_psi_bar
+
+    def _not_terminated(self, tensordict: TensorDictBase) -> Tensor:
+        return ~tensordict.get(("next", self.tensor_keys.terminated)).squeeze(-1)  # [B]
 
     def _sr_terms(self, tensordict: TensorDictBase, psi: Tensor, next_psi_bar: Tensor) -> tuple[Tensor, Tensor]:
         """Per-sample ``L_sr`` ``[B]`` (0 when frozen) and the mean squared error per entry."""
         keys = self.tensor_keys
-        next_td = tensordict.get("next")
         with torch.no_grad():
             phi = self.feature(
-                tensordict.get(keys.observation), tensordict.get(keys.action), next_td.get(keys.observation)
+                tensordict.get(keys.observation),
+                tensordict.get(keys.action),
+                tensordict.get(("next", keys.observation)),
             )  # [B, d]
-            not_terminated = (~next_td.get(keys.terminated)).to(next_psi_bar.dtype)  # [B, 1]
+            not_terminated = self._not_terminated(tensordict).unsqueeze(-1).to(next_psi_bar.dtype)  # [B, 1]
             target_psi = phi + self.value_estimator.gamma * not_terminated * next_psi_bar  # [m, B, d]
         squared = (psi - target_psi).pow(2)  # [m, B, d]
-        if self.term_reduction == "sum":
-            per_member = squared.sum(-1)  # [m, B]
-            loss = per_member.sum(0)  # [B]
-        else:
-            per_member = squared.mean(-1)  # [m, B]
-            loss = per_member.mean(0)  # [B]
+        loss = squared.sum(-1).sum(0) if self.term_reduction == "sum" else squared.mean(-1).mean(0)  # [B]
         sr_error = squared.detach().sum(-1).mean() / psi.shape[-1]
         return (torch.zeros_like(loss) if self.sr_frozen else loss), sr_error
 
     def _q_target(self, tensordict: TensorDictBase, next_psi: Tensor, next_log_prob: Tensor) -> Tensor:
-        """``y_q``: ``[n, B]`` (own member) or ``[n, m, B]`` (every member), without gradient."""
+        """``y_q = r + gamma (1 - terminated) next_value`` (TD(0)): ``[n, B]`` (own member) or ``[n, m, B]``."""
         with torch.no_grad():
             next_q = self._q(next_psi, tensordict.get("next"), self.target_qvalue_network_params)  # [n, (m,) B]
             if self.target == "min":
                 next_q = next_q.min(0, keepdim=True).values.expand_as(next_q)
             if self.backup_entropy:
                 next_q = next_q - self._alpha * next_log_prob
-            keys = self.tensor_keys
-            step = tensordict.select(*[("next", key) for key in (keys.reward, keys.done, keys.terminated)])
-            target = self.value_estimator.value_estimate(
-                step.expand(*next_q.shape), next_value=next_q.unsqueeze(-1)
-            )  # [n, (m,) B, 1]
-        return target.squeeze(-1)
+            reward = tensordict.get(("next", self.tensor_keys.reward)).squeeze(-1)  # [B]
+            # TorchRL's td0_return_estimate, term for term: the same digits without expanding a tensordict
+            return reward + self.value_estimator.gamma * self._not_terminated(tensordict).int() * next_q
 
     def _qvalue_terms(
         self, tensordict: TensorDictBase, psi: Tensor, next_psi: Tensor, next_log_prob: Tensor
@@ -643,11 +632,9 @@ class ESRLoss(LossModule):
 
     def _actor_terms(self, tensordict: TensorDictBase, action_pi: Tensor, log_prob_pi: Tensor) -> Tensor:
         """Per-sample ``L_actor`` ``[B]``: gradients reach psi and Q through ``a~`` only."""
-        psi_pi = self._psi(self._sf_input(tensordict, action_pi), self._detached_sf_params)  # [m, B, d]
+        psi_pi = self._psi((tensordict,), (action_pi,), self._detached_sf_params)  # [m, B, d]
         q_heads = self._q(psi_pi, tensordict, self._detached_qvalue_params)  # [n, (m,) B]
-        q_pi = (  # [(m,) B]: the heads' upper bound (optimistic, section 2.9) or their minimum
-            q_heads.mean(0) + self.optimism_coef * q_heads.std(0) if self.optimistic else q_heads.min(0).values
-        )
+        q_pi = self._heads_bound(q_heads)  # [(m,) B]
         if self.head_inputs == "all":
             q_pi = q_pi.mean(0)  # [B]: mean over members of the heads' bound
         loss = self._alpha * log_prob_pi - q_pi
@@ -655,6 +642,10 @@ class ESRLoss(LossModule):
             bc = (action_pi - tensordict.get(self.tensor_keys.action)).pow(2)  # [B, A]
             loss = loss + self.bc_coef * (bc.sum(-1) if self.term_reduction == "sum" else bc.mean(-1))
         return loss
+
+    def _heads_bound(self, q_heads: Tensor) -> Tensor:
+        """The actor's value of ``a~`` from the heads ``[n, (m,) B]``: their minimum, a lower confidence bound."""
+        return q_heads.min(0).values
 
     def _alpha_terms(self, log_prob: Tensor) -> Tensor:
         return -self.log_alpha.exp() * (log_prob.detach() + self.target_entropy)  # [B]
@@ -665,21 +656,21 @@ class ESRLoss(LossModule):
     # ------------------------------------------------------------------ the losses
     def sr_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
         """``L_sr`` alone, with its own ``a' ~ pi(.|s')``; metadata: ``sr_error``."""
-        next_action, _ = self._sample_actions(self._actor_input(tensordict.get("next")))
+        next_action, _ = self._sample_actions((tensordict.get("next"),))
         psi, _, next_psi_bar = self._successor_features(tensordict, next_action)
         loss, sr_error = self._sr_terms(tensordict, psi, next_psi_bar)
         return self._reduce(loss, tensordict), {"sr_error": sr_error}
 
     def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
         """``L_q`` alone, with its own ``a' ~ pi(.|s')``; writes the priority; metadata: Q and its target."""
-        next_action, next_log_prob = self._sample_actions(self._actor_input(tensordict.get("next")))
+        next_action, next_log_prob = self._sample_actions((tensordict.get("next"),))
         psi, next_psi, _ = self._successor_features(tensordict, next_action, with_target=False)
         loss, q, target_q = self._qvalue_terms(tensordict, psi, next_psi, next_log_prob)
         return self._reduce(loss, tensordict), {"q": q.detach(), "target_q": target_q}
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
         """``L_actor`` alone, with its own ``a~ ~ pi(.|s)``; metadata: ``log_prob`` of ``a~`` (detached)."""
-        action_pi, log_prob_pi = self._sample_actions(self._actor_input(tensordict))
+        action_pi, log_prob_pi = self._sample_actions((tensordict,))
         loss = self._actor_terms(tensordict, action_pi, log_prob_pi)
         return self._reduce(loss, tensordict), {"log_prob": log_prob_pi.detach()}
 
@@ -687,11 +678,17 @@ class ESRLoss(LossModule):
         """Per-sample ``L_alpha`` for the actor's log-probabilities (unreduced, as ``SACLoss.alpha_loss``)."""
         return self._alpha_terms(log_prob)
 
-    @dispatch
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        sampled, log_prob = self._sample_actions(
-            torch.cat([self._actor_input(tensordict), self._actor_input(tensordict.get("next"))], 0)
-        )  # [2B, A], [2B]
+    def terms(
+        self, tensordict: TensorDictBase, *, noise: Tensor | None = None, diagnostics: bool = True
+    ) -> dict[str, Tensor]:
+        """The four ``loss_*`` terms (reduced as ``reduction`` says) and, with ``diagnostics``, the detached
+        diagnostics, as a plain dict: what :meth:`forward` returns, without building a tensordict.
+
+        ``noise``: the standard normal draws of ``a~ ~ pi(.|s)`` and ``a' ~ pi(.|s')``, ``[2B, A]`` (see
+        :meth:`_sample_actions`); ``None`` draws them here. The hot path of
+        :class:`~torchrl_esr.train.agent.ESRAgent` calls this with ``diagnostics`` only on logging steps.
+        """
+        sampled, log_prob = self._sample_actions((tensordict, tensordict.get("next")), noise)  # [2B, A], [2B]
         action_pi, next_action = sampled.chunk(2)  # [B, A] each
         log_prob_pi, next_log_prob = log_prob.chunk(2)  # [B] each
 
@@ -705,22 +702,33 @@ class ESRLoss(LossModule):
             "loss_alpha": self._alpha_terms(log_prob_pi),
         }
         out = {name: self._reduce(value, tensordict) for name, value in losses.items()}
-        q_detached = q.detach()  # [n, (m,) B]
-        diagnostics = {
-            "alpha": self._alpha,
-            "entropy": -log_prob_pi.detach().mean(),
-            "q_mean": q_detached.mean(),
-            "q_std": q_detached.std(0).mean() if self.num_members > 1 else torch.zeros(()),
-            "q_target_mean": target_q.mean(),
-            "sr_error": sr_error,
-        }
+        if diagnostics:
+            q_detached = q.detach()  # [n, (m,) B]
+            out.update(
+                alpha=self._alpha,
+                entropy=-log_prob_pi.detach().mean(),
+                q_mean=q_detached.mean(),
+                q_std=q_detached.std(0).mean() if self.num_members > 1 else torch.zeros(()),
+                q_target_mean=target_q.mean(),
+                sr_error=sr_error,
+            )
+        return out
+
+    @dispatch
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        values = self.terms(tensordict)
         if self.reduction != "none":
-            return TensorDict({**out, **diagnostics}, batch_size=[])
-        td_out = TensorDict(out, batch_size=tensordict.batch_size)
+            return TensorDict(values, batch_size=[])
+        td_out = TensorDict({name: values[name] for name in LOSS_KEYS}, batch_size=tensordict.batch_size)
         if self.scalar_output_mode == "non_tensor":
-            for name, value in diagnostics.items():
-                td_out.set_non_tensor(name, value)
+            for name in DIAGNOSTIC_KEYS:
+                td_out.set_non_tensor(name, values[name])
         return td_out
+
+
+def _cat(tensors: Sequence[Tensor]) -> Tensor:
+    """``torch.cat`` along the batch, without a copy for a single tensor."""
+    return tensors[0] if len(tensors) == 1 else torch.cat(list(tensors), 0)
 
 
 def _reset_parameters(module: torch.nn.Module, name: str) -> list[torch.nn.Parameter]:

@@ -1,37 +1,29 @@
-"""Reports of runs: read logged scalars, plot learning curves, aggregate seeds, tabulate scores."""
+"""Reports of runs: read logged scalars, plot learning curves, aggregate seeds, tabulate scores.
 
-from torchrl_esr.report.aggregate import (
-    Aggregate,
-    CurveAggregate,
-    aggregate,
-    aggregate_curves,
-    few_seeds_note,
-)
-from torchrl_esr.report.aggregate_plot import plot_aggregate_curves, plot_curve_aggregates
-from torchrl_esr.report.learning_curve import (
-    OFFLINE_EVAL_KEY,
-    ONLINE_EVAL_KEY,
-    plot_learning_curve,
-)
-from torchrl_esr.report.scalars import find_scalars_dir, read_scalars
-from torchrl_esr.report.table import format_score_table, metric_tables, score_summary, score_table, summary_results
+The names below load on first use (:mod:`torchrl_esr._lazy`): matplotlib and the bootstrap
+only when a report is made.
+"""
 
-__all__ = [
-    "OFFLINE_EVAL_KEY",
-    "ONLINE_EVAL_KEY",
-    "Aggregate",
-    "CurveAggregate",
-    "aggregate",
-    "aggregate_curves",
-    "few_seeds_note",
-    "find_scalars_dir",
-    "format_score_table",
-    "metric_tables",
-    "plot_aggregate_curves",
-    "plot_curve_aggregates",
-    "plot_learning_curve",
-    "read_scalars",
-    "score_summary",
-    "score_table",
-    "summary_results",
-]
+from torchrl_esr._lazy import lazy_package
+
+_EXPORTS = {
+    "OFFLINE_EVAL_KEY": "torchrl_esr.report.learning_curve",
+    "ONLINE_EVAL_KEY": "torchrl_esr.report.learning_curve",
+    "Aggregate": "torchrl_esr.report.aggregate",
+    "CurveAggregate": "torchrl_esr.report.aggregate",
+    "aggregate": "torchrl_esr.report.aggregate",
+    "aggregate_curves": "torchrl_esr.report.aggregate",
+    "few_seeds_note": "torchrl_esr.report.aggregate",
+    "find_scalars_dir": "torchrl_esr.report.scalars",
+    "format_score_table": "torchrl_esr.report.table",
+    "metric_tables": "torchrl_esr.report.table",
+    "plot_aggregate_curves": "torchrl_esr.report.aggregate_plot",
+    "plot_curve_aggregates": "torchrl_esr.report.aggregate_plot",
+    "plot_learning_curve": "torchrl_esr.report.learning_curve",
+    "read_scalars": "torchrl_esr.report.scalars",
+    "score_summary": "torchrl_esr.report.table",
+    "score_table": "torchrl_esr.report.table",
+    "summary_results": "torchrl_esr.report.table",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

@@ -1,4 +1,4 @@
-"""How far a grid has got and about how long the rest will take, read from its folders in seconds.
+"""How far a grid has got and about how long the rest will take, read from its folders.
 
     python recipes/report.py SWEEP_DIR --status [--jobs N]
 
@@ -10,7 +10,7 @@ capability (``summary.json``'s ``machine.cpu_capability``, e.g. AVX2 or AVX512: 
 differ about twofold between them) is this machine's, when the method has any. It is an upper
 bound in one way (a running point counts as a whole run) and blind in another (a method with no
 finished run yet has no time, and is named as such); it assumes the remaining runs run at the
-same load as the finished ones.
+same load as the finished ones. Times are printed in minutes, or in hours from one hour on.
 """
 
 from __future__ import annotations
@@ -90,6 +90,7 @@ def launcher_jobs(multirun: Mapping | None) -> int:
 
 
 def _hours(seconds: float) -> str:
+    """``seconds`` as ``"12 min"``, or ``"1.5 h"`` from an hour on."""
     return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
 
 

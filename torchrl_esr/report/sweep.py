@@ -1,6 +1,7 @@
 """One report for a Hydra multirun sweep of the recipe: tables, curves, probabilities of improvement.
 
-A sweep folder (``hydra.sweep.dir``) holds one run folder per grid point, each with the recipe's
+A sweep folder (``hydra.sweep.dir``) holds one run folder per grid point (named by its swept values,
+:mod:`torchrl_esr.grid_launch`, or by all its overrides in grids run before), each with the recipe's
 ``config.yaml`` (resolved config), ``summary.json`` once the run has finished (see
 :func:`torchrl_esr.train.summary.run_summary`) and Hydra's ``.hydra/`` (``config.yaml``,
 ``overrides.yaml``); Hydra also writes ``multirun.yaml`` in the sweep folder.
@@ -288,7 +289,8 @@ def _lock_is_live(lock: Path) -> bool:
 
 
 def _overrides_of(run: Path) -> dict[str, str]:
-    """The run's own ``overrides.yaml`` (the recipe's), else Hydra's, else its folder name (``k=v,k=v``)."""
+    """The run's own ``overrides.yaml`` (the recipe's), else Hydra's, else its folder name (``k=v,k=v``,
+    a grid point's name; a hashed name's ``sha256-...`` item says nothing)."""
     files = [file for file in (run / "overrides.yaml", run / HYDRA_DIR / "overrides.yaml") if file.is_file()]
     if files:
         lines = yaml.safe_load(files[0].read_text()) or []
@@ -306,9 +308,11 @@ def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults:
 
     The point comes from the recipe's ``config.yaml``, else Hydra's ``.hydra/config.yaml``
     (a job that stopped before the recipe wrote its own), with ``overrides.yaml`` (the
-    recipe's, else Hydra's, else the folder name ``key=value,...`` of
-    ``hydra.job.override_dirname``) for what neither holds and for ``variant_keys``, and last
-    ``defaults`` (the sweep's ``multirun.yaml``) for keys the grid does not sweep.
+    recipe's, else Hydra's, else the folder name ``key=value,...``: the swept keys of
+    :func:`torchrl_esr.grid_launch.point_dirname`, or every override in a grid named by
+    Hydra's ``hydra.job.override_dirname`` before it) for what neither holds and for
+    ``variant_keys``, and last ``defaults`` (the sweep's ``multirun.yaml``) for keys the grid
+    does not sweep. Folders are placed by what they hold, whatever their names.
 
     Raises:
         ValueError: when the folder says neither env, algo, level nor seed.

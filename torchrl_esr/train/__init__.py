@@ -1,29 +1,29 @@
-"""The offline -> online pipeline, its learners, checkpoints and run folders."""
+"""The offline -> online pipeline, its learners, checkpoints and run folders.
 
-from torchrl_esr.errors import ConfigError
-from torchrl_esr.train.agent import Agent, ESRAgent, LossAgent
-from torchrl_esr.train.evaluate import evaluate
-from torchrl_esr.train.loop import Progress, finetune, pretrain
-from torchrl_esr.train.pipeline import Buffers, OfflineToOnline, Schedule
-from torchrl_esr.train.run import open_run, pretrained_io, run_dataset
-from torchrl_esr.train.schema import RunConfig  # registers the config schema with Hydra
-from torchrl_esr.train.stop import GracefulStop
+Importing it registers the recipe's config schema with Hydra (:mod:`torchrl_esr.train.schema`,
+light); the names below load on first use (:mod:`torchrl_esr._lazy`).
+"""
 
-__all__ = [
-    "Agent",
-    "Buffers",
-    "ConfigError",
-    "ESRAgent",
-    "GracefulStop",
-    "LossAgent",
-    "OfflineToOnline",
-    "Progress",
-    "RunConfig",
-    "Schedule",
-    "evaluate",
-    "finetune",
-    "open_run",
-    "pretrain",
-    "pretrained_io",
-    "run_dataset",
-]
+from torchrl_esr._lazy import lazy_package
+from torchrl_esr.train import schema  # noqa: F401  (registers the config schema with Hydra)
+
+_EXPORTS = {
+    "Agent": "torchrl_esr.train.agent",
+    "Buffers": "torchrl_esr.train.pipeline",
+    "ConfigError": "torchrl_esr.errors",
+    "ESRAgent": "torchrl_esr.train.agent",
+    "GracefulStop": "torchrl_esr.train.stop",
+    "LossAgent": "torchrl_esr.train.agent",
+    "OfflineToOnline": "torchrl_esr.train.pipeline",
+    "Progress": "torchrl_esr.train.loop",
+    "RunConfig": "torchrl_esr.train.schema",
+    "Schedule": "torchrl_esr.train.pipeline",
+    "evaluate": "torchrl_esr.train.evaluate",
+    "finetune": "torchrl_esr.train.loop",
+    "open_run": "torchrl_esr.train.run",
+    "pretrain": "torchrl_esr.train.loop",
+    "pretrained_io": "torchrl_esr.train.run",
+    "run_dataset": "torchrl_esr.train.run",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

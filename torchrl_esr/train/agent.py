@@ -15,10 +15,10 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
-from torchrl.objectives import LossModule, SoftUpdate
+from torchrl.objectives import LossModule
 
 from torchrl_esr.modules import ESRNetworks, make_esr_networks, specs_from_dims
-from torchrl_esr.objectives import ESRLoss
+from torchrl_esr.objectives import ESRLoss, OptimisticESRLoss
 
 
 class Agent(Protocol):
@@ -28,7 +28,7 @@ class Agent(Protocol):
     policy: TensorDictModuleBase
     pretrains: bool  # False: no offline phase (SAC from scratch)
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase: ...
+    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase | None: ...
 
     def start_finetuning(self) -> None: ...
 
@@ -58,11 +58,55 @@ def trainable_parameters(module: nn.Module) -> list[nn.Parameter]:
     return [p for p in module.parameters() if p.requires_grad]
 
 
+def adam(parameters: list[nn.Parameter], lr: float) -> torch.optim.Adam:
+    """Adam as every learner here uses it: one fused kernel over all parameters where the device has one.
+
+    The fused step reads no step count on the host (single-tensor Adam makes a host sync per parameter)
+    and is one call instead of a dozen per parameter; its numbers agree with the single-tensor Adam to
+    rounding (tests/train/test_agent_update.py).
+    """
+    return torch.optim.Adam(parameters, lr=lr, fused=bool(parameters))
+
+
+class PolyakTargets:
+    """``target <- target + w (source - target)`` for a loss's ``target_*_params``, as one foreach lerp.
+
+    The numbers of ``torchrl.objectives.SoftUpdate(loss, tau=tau)`` (the same weight ``1 - (1 - tau)``,
+    the same lerp), in one call instead of one per parameter. Sources that take no gradient (ESR's
+    frozen psi online) are left out: their targets already equal them. Call :meth:`refresh` after
+    freezing or unfreezing parameters.
+    """
+
+    def __init__(self, loss: LossModule, tau: float):
+        self.loss = loss
+        self.weight = 1 - (1 - tau)  # SoftUpdate's eps = 1 - tau, lerp weight 1 - eps
+        for name in loss._has_update_associated:  # tells the loss its targets have an updater, as SoftUpdate does
+            loss._has_update_associated[name] = True
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Re-read which targets follow a trainable source."""
+        self.targets, self.sources = [], []
+        for name, target_params in self.loss.named_children():
+            if not (name.startswith("target_") and name.endswith("_params")):
+                continue
+            source_params = getattr(self.loss, name[len("target_") :])
+            for key, source in source_params.items(True, True):
+                if source.requires_grad:
+                    self.sources.append(source.data)
+                    self.targets.append(target_params.get(key).data)
+
+    @torch.no_grad()
+    def step(self) -> None:
+        if self.targets:
+            torch._foreach_lerp_(self.targets, self.sources, self.weight)
+
+
 class LossAgent:
     """One ``LossModule`` trained by one Adam over all its trainable parameters.
 
     The ``loss_*`` terms of TorchRL losses touch disjoint parameters, so one Adam on their
-    sum is exactly one Adam per network. Targets follow by ``SoftUpdate`` after each step.
+    sum is exactly one Adam per network. Targets follow by :class:`PolyakTargets` after each step.
 
     Args:
         loss: the loss module (its value estimator already made).
@@ -81,8 +125,9 @@ class LossAgent:
         self.loss = loss
         self.policy = policy
         self.lr = lr
-        self.target_updater = SoftUpdate(loss, tau=tau) if tau is not None else None
-        self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=lr)
+        self.tau = tau
+        self.target_updater = PolyakTargets(loss, tau) if tau is not None else None
+        self.optimizer = adam(trainable_parameters(loss), lr)
         self._step = torch.compile(self._gradient_step) if compile else self._gradient_step
 
     ignored_losses: tuple[str, ...] = ()  # ``loss_*`` outputs reported but not trained
@@ -92,7 +137,8 @@ class LossAgent:
         descend(total_loss(metrics, ignore=self.ignored_losses), self.optimizer)
         return metrics.detach()
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase:
+    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase | None:
+        """One gradient step and the target update; the detached loss output (this learner computes it anyway)."""
         metrics = self._step(batch)
         if self.target_updater is not None:
             self.target_updater.step()
@@ -100,7 +146,9 @@ class LossAgent:
 
     def start_finetuning(self) -> None:
         """Default switch: keep training everything with a fresh optimiser."""
-        self.optimizer = torch.optim.Adam(trainable_parameters(self.loss), lr=self.lr)
+        self.optimizer = adam(trainable_parameters(self.loss), self.lr)
+        if self.target_updater is not None:
+            self.target_updater.refresh()
 
     def prepare_buffers(self, offline_data, offline_buffer, finetune_buffer) -> tuple:
         """The (offline, fine-tuning) buffers this agent samples from; default: the recipe's, unchanged.
@@ -127,6 +175,10 @@ class ESRAgent(LossAgent):
     Args:
         networks: from :func:`~torchrl_esr.modules.make_esr_networks` (its structure sets the
             loss's ``head_inputs``).
+        lr, tau, gamma: Adam's learning rate, the targets' Polyak rate, the discount.
+        compile: ``torch.compile`` the loss terms where it pays (``docs/speed.md``): on a CPU the
+            fine-tuning update only (compiled, pre-training's is slower there), on CUDA both phases,
+            as CUDA graphs. A compiled update draws the eager one's random numbers and equals it to rounding.
         sequential_updates: one gradient step per network in the order psi, Q heads, actor and
             temperature, each loss computed after the previous step (the authors' released code,
             ``docs/method.md`` section 2b); ``False``: one step on the sum of the losses.
@@ -139,8 +191,9 @@ class ESRAgent(LossAgent):
         finetune_sr: keep training psi online, on the new experience, instead of freezing it at the
             switch. The paper fixes psi (Algorithm 2) and names training it online as future work
             (Sec. 7); here it is a diagnostic of what the frozen psi costs (``docs/method.md`` section 2.10).
-        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options; with ``optimism_beta`` > 0 the
-            actor turns optimistic at the switch, and every online update advances beta's schedule.
+        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options; with ``optimism_beta`` > 0 (and
+            ``optimism_updates``) the loss is an :class:`~torchrl_esr.objectives.OptimisticESRLoss`, whose actor
+            turns optimistic at the switch, and every online update advances beta's schedule.
     """
 
     name = "esr"
@@ -162,7 +215,11 @@ class ESRAgent(LossAgent):
         **loss_kwargs,
     ):
         loss_kwargs.setdefault("head_inputs", networks.head_inputs)
-        loss = ESRLoss(
+        optimism = {key: loss_kwargs.pop(key) for key in ("optimism_beta", "optimism_updates") if key in loss_kwargs}
+        loss_class = ESRLoss
+        if optimism.get("optimism_beta"):  # > 0: the screened optimistic actor (docs/method.md section 2.9)
+            loss_class, loss_kwargs = OptimisticESRLoss, {**loss_kwargs, **optimism}
+        loss = loss_class(
             networks.actor, networks.successor_features, networks.qvalue, feature=networks.feature, **loss_kwargs
         )
         loss.make_value_estimator(gamma=gamma)
@@ -171,15 +228,34 @@ class ESRAgent(LossAgent):
         self.reset_alpha = reset_alpha
         self.reinit_actor, self.reinit_qvalue = reinit_actor, reinit_qvalue
         self.finetune_sr = finetune_sr
-        super().__init__(loss, networks.actor, lr=lr, tau=tau, compile=compile)
+        super().__init__(loss, networks.actor, lr=lr, tau=tau)
+        self.compile = compile
+        self._terms = self._compiled_terms() if compile and next(loss.parameters()).is_cuda else self._loss_terms
         self.networks = networks
 
     def _descend(self, value: torch.Tensor) -> None:
         descend(value, self.optimizer)  # parameters without a gradient are left alone by Adam
 
-    def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
-        if not self.sequential_updates:
-            return super()._gradient_step(batch)
+    def _compiled_terms(self):
+        """:meth:`_loss_terms` under ``torch.compile``; on CUDA its forward and backward graphs are
+        replayed as CUDA graphs (``mode="reduce-overhead"``, ``docs/speed.md``)."""
+        cuda = next(self.loss.parameters()).is_cuda
+        return torch.compile(self._loss_terms, mode="reduce-overhead" if cuda else None)
+
+    def _loss_terms(self, batch: TensorDictBase, noise: torch.Tensor | None, diagnostics: bool) -> dict:
+        """The loss's terms and their sum (``"total"``): the part of the update that ``compile`` compiles."""
+        values = self.loss.terms(batch, noise=noise, diagnostics=diagnostics)
+        return {**values, "total": total_loss(values)}
+
+    def _gradient_step(self, batch: TensorDictBase, diagnostics: bool = True) -> TensorDictBase | None:
+        if self.sequential_updates:
+            return self._sequential_step(batch)
+        noise = self.loss.action_noise(batch)  # drawn eagerly: a compiled step draws eager's numbers
+        values = self._terms(batch, noise, diagnostics)
+        self._descend(values.pop("total"))
+        return TensorDict(values, batch_size=[]).detach() if diagnostics else None
+
+    def _sequential_step(self, batch: TensorDictBase) -> TensorDictBase:
         loss = self.loss
         metrics = {"loss_sr": torch.zeros(()), "sr_error": torch.zeros(())}
         if not loss.sr_frozen:
@@ -205,10 +281,16 @@ class ESRAgent(LossAgent):
         )
         return TensorDict(metrics, batch_size=[])
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase:
-        metrics = super().update(batch)
-        if self.loss.optimistic:
-            self.loss.optimism_step.add_(1)  # t of beta_t, saved with the loss's state dict
+    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase | None:
+        """One gradient step (the sum of the losses, or psi, Q, actor in turn) and the target update.
+
+        Returns the detached losses and diagnostics, or ``None`` without ``diagnostics`` (the hot
+        path: the loss then computes no diagnostics, and nothing is read back).
+        """
+        metrics = self._gradient_step(batch, diagnostics)
+        self.target_updater.step()
+        if isinstance(self.loss, OptimisticESRLoss) and self.loss.optimistic:
+            self.loss.advance()  # t of beta_t, saved with the loss's state dict
         return metrics
 
     def start_finetuning(self) -> None:
@@ -223,9 +305,13 @@ class ESRAgent(LossAgent):
         if self.reset_alpha:
             loss.reset_temperature()
             reset.append(loss.log_alpha)
-        loss.optimistic = bool(loss.optimism_beta)
+        if isinstance(loss, OptimisticESRLoss):
+            loss.start_optimism()
         if not self.carry_optimizer_state:
             super().start_finetuning()
+        self.target_updater.refresh()  # a frozen psi's targets stay equal to it
+        if self.compile:  # on a CPU only fine-tuning's update gains from compiling (docs/speed.md)
+            self._terms = self._compiled_terms()
         for parameter in reset:
             self.optimizer.state.pop(parameter, None)  # a carried optimiser forgets what was reset
 

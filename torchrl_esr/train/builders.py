@@ -24,7 +24,7 @@ from torchrl_esr.data.project import offline_dataset  # noqa: F401  (recipes imp
 from torchrl_esr.envs import TaskPair, env_dims, make_env
 from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.config import resolve_finetune_data
-from torchrl_esr.train.evaluate import evaluate
+from torchrl_esr.train.evaluate import BatchedEvaluator, evaluate
 from torchrl_esr.train.pipeline import Buffers
 from torchrl_esr.train.registry import agent_builder
 
@@ -62,12 +62,19 @@ def env_factory(
     return make
 
 
-def evaluator(make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
-    """``(agent, step) -> metrics`` on a fresh eval env seeded ``seed + step``.
+def evaluator(
+    make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int, reseedable: bool = True
+) -> Callable[[Agent, int], dict[str, float]]:
+    """``(agent, step) -> metrics`` on the episodes of a fresh eval env seeded ``seed + step``.
 
     Seeding from the step (not from a call count) gives a resumed run the same
-    evaluation episodes as an uninterrupted one.
+    evaluation episodes as an uninterrupted one. With ``reseedable`` (envs that draw their
+    randomness at reset only: DMC, AntMaze) the episodes are stepped together in envs built
+    once (:class:`~torchrl_esr.train.evaluate.BatchedEvaluator`); otherwise (Meta-World, whose
+    task is drawn at construction) a fresh env runs them one after the other.
     """
+    if reseedable:
+        return BatchedEvaluator(make_eval_env, episodes=episodes, max_steps=max_steps, seed=seed)
 
     def run(agent: Agent, step: int) -> dict[str, float]:
         env = make_eval_env(seed + step)
@@ -95,6 +102,7 @@ def make_task_envs(
     pair: TaskPair, dataset: OfflineDataset, *, episodes: int, seed: int, reward_shift: float, device: str = "cpu"
 ) -> TaskEnvs:
     """Collection and evaluation envs of ``pair``; evaluations are seeded apart from the run seed."""
+    reseedable = pair.family != "metaworld"  # Meta-World draws its task when an env is built
     return TaskEnvs(
         make_online_env=env_factory(pair, pair.online_task, dataset, reward_shift=reward_shift, device=device),
         evaluate_offline=evaluator(
@@ -102,12 +110,14 @@ def make_task_envs(
             episodes=episodes,
             max_steps=pair.episode_length,
             seed=seed + 10_000,
+            reseedable=reseedable,
         ),
         evaluate_online=evaluator(
             env_factory(pair, pair.online_task, dataset, device=device),
             episodes=episodes,
             max_steps=pair.episode_length,
             seed=seed + 20_000,
+            reseedable=reseedable,
         ),
     )
 

@@ -1,17 +1,21 @@
 """Start-up checks of a run's config: every setting that cannot work stops the run before
-anything is written, with a message naming the setting and the fix."""
+anything is written, with a message naming the setting and the fix.
+
+The checks of numbers and names come first and need no torch (a bad setting is reported
+within a second or two of the command); those that need the task pair load the envs.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
-from torchrl_esr.data.buffers import FINETUNE_MODES
-from torchrl_esr.data.collect import project_level
-from torchrl_esr.data.dataset import NO_DATASET
-from torchrl_esr.envs import TaskPair, get_task_pair
-from torchrl_esr.envs.registry import DMC_FAMILIES
+from torchrl_esr.data.names import FINETUNE_MODES, NO_DATASET
 from torchrl_esr.errors import ConfigError
+
+if TYPE_CHECKING:
+    from torchrl_esr.envs import TaskPair
 
 __all__ = ["POSITIVE_SETTINGS", "check_config", "check_learner", "resolve_finetune_data"]
 
@@ -106,7 +110,6 @@ def check_config(cfg: Mapping) -> TaskPair:
         ...     print(error)
         eval.episodes must be >= 1, got 0. Fix: set eval.episodes to a value >= 1.
     """
-    pair = get_task_pair(cfg["env"]["name"])
     non_finite = _non_finite(cfg)
     if non_finite:
         raise ConfigError(f"{', '.join(non_finite)}: NaN or infinite. Fix: give a finite number.")
@@ -162,10 +165,6 @@ def check_config(cfg: Mapping) -> TaskPair:
                 f"give widths of 1 or more, e.g. network.{name}=[256,256] ([] for no hidden layer)",
             )
 
-    dataset = cfg.get("dataset") or {}
-    if dataset.get("kind") == "project" and not dataset.get("source") and "level" in dataset:
-        project_level(pair.family, dataset["level"])  # a typo is refused before any collection
-
     finetune = cfg.get("finetune", {})
     if {"eval_every", "frames_per_batch"} <= set(finetune) and finetune["eval_every"] % finetune["frames_per_batch"]:
         raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
@@ -177,6 +176,16 @@ def check_config(cfg: Mapping) -> TaskPair:
             f"one of {', '.join(FINETUNE_DATA)}",
             "set finetune.data=auto (the method's own choice) or online, relabeled or symmetric",
         )
+
+    # What needs the task pair (and so the envs' modules)
+    from torchrl_esr.data.collect import project_level
+    from torchrl_esr.envs.registry import DMC_FAMILIES, get_task_pair
+
+    pair = get_task_pair(cfg["env"]["name"])
+    dataset = cfg.get("dataset") or {}
+    if dataset.get("kind") == "project" and not dataset.get("source") and "level" in dataset:
+        project_level(pair.family, dataset["level"])  # a typo is refused before any collection
+    if "data" in finetune:
         data_mode = resolve_finetune_data(finetune["data"], pair, algo["finetune_data"])
         if data_mode == "relabeled" and pair.family not in DMC_FAMILIES:
             raise ConfigError(
@@ -196,6 +205,8 @@ def check_learner(cfg: Mapping, *, pretrains: bool) -> None:
             "pre-trained agent."
         )
     if cfg["dataset"]["kind"] == NO_DATASET:
+        from torchrl_esr.envs import get_task_pair
+
         pair = get_task_pair(cfg["env"]["name"])
         finetune_data = resolve_finetune_data(cfg["finetune"]["data"], pair, cfg["algo"]["finetune_data"])
         if pretrains or finetune_data != "online":

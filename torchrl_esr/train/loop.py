@@ -2,9 +2,10 @@
 
 Both phases are resumable. Their state lives in a :class:`Progress` that every checkpoint
 stores; a phase called with a restored ``Progress`` continues where it stopped. The online
-phase runs in segments of whole episodes, each with a fresh ``Collector`` whose env is
-seeded from the segment index, so a run resumed at a segment boundary collects exactly
-the transitions an uninterrupted run would have.
+phase runs in segments of whole episodes, each with a fresh
+:class:`~torchrl_esr.train.rollout.LeanCollector` (the transitions of TorchRL's ``Collector``)
+whose env is seeded from the segment index, so a run resumed at a segment boundary collects
+exactly the transitions an uninterrupted run would have.
 """
 
 from __future__ import annotations
@@ -14,12 +15,12 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
-from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import Logger
 from tqdm.auto import tqdm
 
 from torchrl_esr.train.agent import Agent, as_metrics
+from torchrl_esr.train.rollout import LeanCollector
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
 Evaluate = Callable[[Agent, int], dict[str, float]]  # (agent, step) -> metrics
@@ -56,6 +57,14 @@ def _log(logger: Logger | None, prefix: str, values: dict[str, float], step: int
             logger.log_scalar(f"{prefix}/{name}", value, step=step)
 
 
+def _report_eval(phase: str, step: int, metrics: dict[str, float], show_progress: bool) -> None:
+    """Without progress bars, one console line per evaluation: phase, step and return (and score)."""
+    if not show_progress:
+        score = f", score {metrics['score']:.0f}" if "score" in metrics else ""
+        unit = "step" if phase == "offline" else "frame"
+        print(f"eval {phase} {unit} {step}: return {metrics['return']:.1f}{score}", flush=True)
+
+
 def _postfix(metrics: dict[str, float], last_eval: dict[str, float] | None) -> dict[str, str]:
     # a loss of exactly 0 is one this phase does not train (ESR's frozen psi online): not shown
     shown = {k: f"{metrics[k]:.3g}" for k in ("loss_sr", "loss_qvalue", "loss_actor") if metrics.get(k)}
@@ -90,15 +99,18 @@ def pretrain(
     last_eval = progress.offline_evals[-1][1] if progress.offline_evals else None
     started = time.perf_counter() - progress.offline_seconds
     while progress.offline_step < steps:
-        metrics = as_metrics(agent.update(sample()))
-        progress.offline_step += 1
-        step = progress.offline_step
-        if step % log_every == 0:
+        step = progress.offline_step + 1
+        logged = step % log_every == 0
+        metrics = agent.update(sample(), diagnostics=logged)  # the hot path reads nothing back between logs
+        progress.offline_step = step
+        if logged:
+            metrics = as_metrics(metrics)
             _log(logger, "offline", metrics, step)
             bar.set_postfix(_postfix(metrics, last_eval), refresh=False)
         if step % eval_every == 0 or step == steps:
             last_eval = evaluate(agent, step)
             progress.offline_evals.append([step, last_eval])
+            _report_eval("offline", step, last_eval, show_progress)
             _log(logger, "offline", {f"eval_{k}": v for k, v in last_eval.items()}, step)
         bar.update(1)
         if step % checkpoint_every == 0 or step == steps or stop.requested:
@@ -155,35 +167,31 @@ def finetune(
     pending_updates, metrics = 0.0, {}
     while progress.online_frames < frames:
         segment = progress.online_frames // segment_frames
-        collector = Collector(
-            make_env(segment),
-            agent.policy,
-            frames_per_batch=frames_per_batch,
-            total_frames=min(segment_frames, frames - progress.online_frames),
-            init_random_frames=max(0, random_frames - progress.online_frames),
-            auto_register_policy_transforms=False,
-        )
-        for batch in collector:
-            transitions = batch.reshape(-1)
+        collector = LeanCollector(make_env(segment), agent.policy, frames_per_batch)
+        batches = -(-min(segment_frames, frames - progress.online_frames) // frames_per_batch)  # whole batches
+        for _ in range(batches):
+            transitions = collector.next_batch(random=progress.online_frames < random_frames)
             buffer.extend(transitions)
             progress.online_frames += transitions.numel()
             _log_episodes(logger, transitions, progress.online_frames)
             pending_updates += utd_ratio * transitions.numel()
-            if len(buffer) >= batch_size:
+            if len(buffer) >= batch_size and pending_updates >= 1:
                 while pending_updates >= 1:
-                    metrics = as_metrics(agent.update(buffer.sample()))
-                    pending_updates -= 1
+                    pending_updates -= 1  # the round's last update reports its losses
+                    values = agent.update(buffer.sample(), diagnostics=pending_updates < 1)
+                metrics = as_metrics(values)
                 _log(logger, "online", metrics, progress.online_frames)
             frames_done = progress.online_frames
             if frames_done % eval_every == 0 or frames_done == frames:
                 last_eval = evaluate(agent, frames_done)
                 progress.online_evals.append([frames_done, last_eval])
+                _report_eval("online", frames_done, last_eval, show_progress)
                 _log(logger, "online", {f"eval_{k}": v for k, v in last_eval.items()}, frames_done)
             bar.update(transitions.numel())
             bar.set_postfix(_postfix(metrics, last_eval), refresh=False)
             if stop.requested:
                 break
-        collector.shutdown()
+        collector.close()
         pending_updates = 0.0
         stop.honour()  # mid-segment: the last segment's checkpoint is where an exact resume starts
         progress.online_seconds = time.perf_counter() - started

@@ -26,6 +26,7 @@ from torchrl.record.loggers import Logger
 
 from torchrl_esr.envs import TaskPair
 from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.allocator import keep_freed_memory
 from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
 from torchrl_esr.train.loop import Evaluate, Progress, finetune, pretrain
 from torchrl_esr.train.seeding import seed_everything
@@ -160,6 +161,7 @@ class OfflineToOnline:
         ``resume``: continue from the newest checkpoint in ``run_dir`` if there is one.
         ``pretrained``: a ``pretrained.pt`` to fine-tune from instead of pre-training.
         """
+        keep_freed_memory()  # no page faults for every update's activations (train/allocator.py)
         progress = self._restore() if resume else None
         if progress is not None:
             self._earlier_seconds = progress.process_seconds

@@ -3,49 +3,136 @@
 :func:`open_run` is the one place that reads Hydra's runtime: in a single run the folder
 is ``run_dir``; in a grid (``-m``) it is the grid point's own folder, ``hydra.sweep.dir``
 plus a subfolder named from the point's overrides, the same on every requeue, and
-``resume`` defaults to ``auto``.
+``resume`` defaults to ``auto``. A resumed run continues with the settings it was started
+with (its ``overrides.yaml``), composed again by Hydra; :func:`exit_on_user_error` makes a
+setting or dataset to fix end the command with its message alone.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+import functools
+import sys
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import OmegaConf
 
-from torchrl_esr.data import OfflineDataset
-from torchrl_esr.train.agent import Agent
-from torchrl_esr.train.pretrained import check_pretrained, load_pretrained, read_pretrained, save_pretrained
-from torchrl_esr.train.run_dir import RunDirectory
+from torchrl_esr.errors import ConfigError, DatasetError
+from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 from torchrl_esr.train.seeding import job_threads
-from torchrl_esr.train.shared_pretraining import pretraining_algo_settings, pretraining_env_settings
 
-__all__ = ["PretrainedIO", "open_run", "pretrained_io", "run_dataset"]
+if TYPE_CHECKING:
+    from torchrl_esr.data import OfflineDataset
+    from torchrl_esr.train.agent import Agent
+
+__all__ = ["PretrainedIO", "exit_on_user_error", "open_run", "pretrained_io", "run_dataset"]
 
 IDENTITY_IGNORES = ("lr",)  # beyond the online-only settings, what a fine-tuning may change without pre-training again
+USER_ERROR_STATUS = 2  # the exit status of a command stopped by a setting or dataset to fix
+
+
+def exit_on_user_error(task: Callable[..., object]) -> Callable[..., object]:
+    """Decorate a recipe's task function (under ``@hydra.main``): a :class:`ConfigError` or
+    :class:`DatasetError`, a setting or dataset for the user to fix, prints its message alone
+    on stderr and exits with status 2, where Hydra would print a traceback first.
+
+    In a grid (``-m``) the error is raised as before: the launcher records it and goes on
+    with the other points (the run folder's log names it).
+    """
+
+    @functools.wraps(task)
+    def run(*args, **kwargs):
+        try:
+            return task(*args, **kwargs)
+        except (ConfigError, DatasetError) as error:
+            if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+                raise
+            print(f"{type(error).__name__}: {error}", file=sys.stderr)
+            sys.exit(USER_ERROR_STATUS)
+
+    return run
+
+
+def _override_key(override: str) -> str:
+    """The setting an override addresses: ``+algo.lr=1`` -> ``algo.lr``, ``algo=esr`` -> ``algo``."""
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def _merged(base: Sequence[str], given: Sequence[str]) -> list[str]:
+    """``base`` with each override of ``given`` in place of ``base``'s for the same setting."""
+    merged = {_override_key(o): o for o in base}
+    merged.update({_override_key(o): o for o in given})
+    return list(merged.values())
+
+
+def _resumable(override: str) -> bool:
+    """Whether an override sets one of the settings a resumed run may change (:data:`RESUMABLE_CHANGES`)."""
+    top = _override_key(override).split("@")[0]
+    return top.replace("/", ".").split(".")[0] in RESUMABLE_CHANGES
+
+
+def _resumed_config(config: dict, given: list[str], config_name: str) -> Callable[[list[str]], dict | None]:
+    """The :class:`RunDirectory` hook that composes a resumed run's config from the overrides it was
+    started with, the command line's ``given`` ones kept where they may change (:data:`RESUMABLE_CHANGES`)."""
+
+    def compose(overrides: list[str]) -> dict:
+        from hydra import compose as hydra_compose
+
+        composed = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=overrides), resolve=True)
+        return {**composed, "run_dir": config["run_dir"]}  # the folder found (a grid's point, a moved run)
+
+    def resumed(started_with: list[str]) -> dict | None:
+        changes = [o for o in given if not _resumable(o)]
+        if sorted(changes) == sorted(o for o in started_with if not _resumable(o)):
+            return None  # the same settings as the start: the config as composed
+        own = compose(_merged(started_with, [o for o in given if _resumable(o)]))
+        new = [o for o in changes if o not in started_with]
+        if not new:
+            return own
+        asked = compose(_merged(started_with, given))
+        changed = config_differences(own, asked, ignore=RESUMABLE_CHANGES)
+        if changed:
+            raise ConfigError(
+                f"The run in {config['run_dir']} was started with "
+                f"{' '.join(started_with) or 'no overrides'} (its overrides.yaml), and resuming continues it "
+                f"with those settings; this command line changes them ({'; '.join(changed)}) with "
+                f"{' '.join(new)}. Fix: drop {' '.join(new)} to continue the run as it was started, or give "
+                "another run_dir to start a new run with them."
+            )
+        return asked
+
+    return resumed
 
 
 def open_run(config: dict) -> RunDirectory:
     """Claim this job's run folder (see :class:`~torchrl_esr.train.run_dir.RunDirectory`).
 
     ``config["run_dir"]`` is set to the folder actually used, and the returned run's
-    ``threads`` to :func:`~torchrl_esr.train.seeding.job_threads` of the launcher.
+    ``threads`` to :func:`~torchrl_esr.train.seeding.job_threads` of the launcher. In a single
+    run, a run found there is resumed with its own settings (the overrides in its
+    ``overrides.yaml``): ``run.config`` is the config to go on with, and a command-line override
+    that changes a setting is refused by name. A grid's point is resumed by the grid's command,
+    whose config must equal the run's.
     """
     hydra = HydraConfig.get() if HydraConfig.initialized() else None
     in_grid = hydra is not None and hydra.mode == RunMode.MULTIRUN
     if in_grid:
         config["run_dir"] = hydra.runtime.output_dir
     launcher = OmegaConf.to_container(hydra.launcher, resolve=True) if in_grid else None
+    given = list(hydra.overrides.task) if hydra is not None else None
     return RunDirectory.open(
         config["run_dir"],
         config,
         resume=config.get("resume"),
         in_grid=in_grid,
         threads=job_threads(config.get("threads"), launcher),
-        overrides=list(hydra.overrides.task) if hydra is not None else None,
+        overrides=given,
+        # a grid's point resumes under the grid's own command (the same overrides): its config as composed
+        resumed_config=_resumed_config(config, given, hydra.job.config_name) if hydra and not in_grid else None,
     )
 
 
@@ -53,6 +140,8 @@ def run_dataset(dataset: OfflineDataset, config: Mapping) -> OfflineDataset:
     """``dataset`` with the normalisation this run uses: its own statistics, or, with
     ``pretrained=PATH pretrained_normalization=saved``, those the pre-trained agent was trained with."""
     if config.get("pretrained") and config.get("pretrained_normalization") == "saved":
+        from torchrl_esr.train.pretrained import read_pretrained
+
         saved = read_pretrained(config["pretrained"])
         return dataclasses.replace(dataset, obs_mean=saved.obs_mean, obs_std=saved.obs_std)
     return dataset
@@ -76,6 +165,9 @@ class PretrainedIO:
 
 def pretrained_io(agent: Agent, dataset: OfflineDataset, config: Mapping) -> PretrainedIO:
     """The :class:`PretrainedIO` of ``agent`` trained on ``dataset`` with ``config``."""
+    from torchrl_esr.train.pretrained import check_pretrained, load_pretrained, save_pretrained
+    from torchrl_esr.train.shared_pretraining import pretraining_algo_settings, pretraining_env_settings
+
     algo = {k: v for k, v in pretraining_algo_settings(config["algo"]).items() if k not in IDENTITY_IGNORES}
     env = pretraining_env_settings(config["env"])  # any pair with the same M_i may fine-tune it
     identity = {"env": env, "algo": algo, "network": config["network"]}

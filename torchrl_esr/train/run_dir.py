@@ -5,27 +5,34 @@ the folder with a lock (a second process in the same folder is refused) and deci
 between a new run and a resumed one from ``resume``:
 
 - ``false``: the folder must hold no run;
-- ``true``: it must hold one, started with the same config;
-- ``auto`` (the default in grids): resume a run with the same config, start one where
-  there is none; a run with another config is refused in every mode.
+- ``true``: it must hold one;
+- ``auto`` (the default in grids): resume the run there, start one where there is none.
+
+A resumed run continues with its own settings: given ``resumed_config``, the recipe's way of
+composing a config from the overrides in the run's ``overrides.yaml`` (and the command line's
+own that may change, :data:`RESUMABLE_CHANGES`), ``run_dir=runs/x resume=true`` alone
+continues a run started with any overrides, and a command-line override that would change a
+setting is refused by name. The continued config must equal the saved ``config.yaml``
+(:func:`config_differences`): a run is never continued under settings it was not started with.
 
 ``config.yaml`` is written by :meth:`RunDirectory.begin`, once the run's data, envs and
-learner have been built; a start that fails before it leaves no run behind, so the same
-command can be given again. A run that fails after it appends the traceback to the folder's
-``error.txt`` (kept across attempts; the sweep report shows its last line). In a grid every
-failure and refusal is also logged as it happens: Hydra's multirun holds a job's exception back
-until the whole grid has ended.
+learner have been built; a start that fails before it leaves no run behind (nor the parent
+folders it created, such as ``runs/<env>/<algo>/``), so the same command can be given again.
+A run that fails after it appends the traceback to the folder's ``error.txt`` (kept across
+attempts; the sweep report shows its last line). In a grid every failure and refusal is also
+logged as it happens: Hydra's multirun holds a job's exception back until the whole grid has
+ended.
 """
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
 import json
 import logging
 import os
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
@@ -41,6 +48,7 @@ RESUMABLE_CHANGES = frozenset(
 )
 LOCK_FILE = ".lock"
 ERROR_FILE = "error.txt"
+OVERRIDES_FILE = "overrides.yaml"
 CHECKPOINT_DIR = "checkpoints"
 # Settings added to the configs after runs were started, each with the value that behaves as
 # its absence did: a run whose saved config lacks one resumes when the new config holds that value.
@@ -109,6 +117,7 @@ class RunDirectory:
         threads: int | None = None,
         overrides: list[str] | None = None,
         in_grid: bool = False,
+        created: tuple[Path, ...] = (),
     ):
         self.path = Path(path)
         self.in_grid = in_grid  # a job of a Hydra multirun, whose exceptions Hydra holds back until the grid ends
@@ -118,6 +127,7 @@ class RunDirectory:
         self._begun = resuming
         self.threads = threads  # intra-op threads of this job (None: PyTorch's default)
         self.overrides = overrides  # the command-line overrides (written by begin)
+        self._created = created  # the folders open() made, deepest first: removed again if the run never begins
 
     @classmethod
     def open(
@@ -129,14 +139,19 @@ class RunDirectory:
         in_grid: bool = False,
         threads: int | None = None,
         overrides: list[str] | None = None,
+        resumed_config: Callable[[list[str]], dict | None] | None = None,
     ) -> RunDirectory:
         """Claim ``path`` for a run of ``config``; raises :class:`ConfigError` when that cannot be done safely.
 
         ``threads`` and ``overrides`` (the command line, written to ``overrides.yaml`` by
-        :meth:`begin`) are carried for the recipe.
+        :meth:`begin`) are carried for the recipe. ``resumed_config`` maps the overrides a run
+        in ``path`` was started with to the config that continues it (``None``: ``config``, the
+        command line asks for the same settings), raising :class:`ConfigError` where the command
+        line changes them; the returned run's :attr:`config` is that config.
         """
         path = Path(path)
         mode = resume_mode(resume, in_grid=in_grid)
+        created = tuple(p for p in (path, *path.parents) if not p.exists())
         path.mkdir(parents=True, exist_ok=True)
         lock_fd = _lock(path)
         try:
@@ -147,6 +162,9 @@ class RunDirectory:
                         f"{path} already holds a run. Pass resume=true to continue it, or choose another run_dir "
                         "(the default makes a new timestamped folder per run)."
                     )
+                started_with = path / OVERRIDES_FILE
+                if resumed_config is not None and started_with.exists():
+                    config = resumed_config(yaml.safe_load(started_with.read_text()) or []) or config
                 changed = config_differences(yaml.safe_load(saved.read_text()), config, ignore=RESUMABLE_CHANGES)
                 if changed:
                     raise ConfigError(
@@ -161,13 +179,13 @@ class RunDirectory:
                 )
         except BaseException as error:
             _unlock(path, lock_fd, remove=not saved.exists())
-            _remove_if_empty(path)
+            _remove_if_empty(created or (path,))
             if in_grid:
                 logger.error("The run in %s was refused: %s", path, error)
             raise
         return cls(
             path, config, resuming=saved.exists(), lock_fd=lock_fd, threads=threads, overrides=overrides,
-            in_grid=in_grid,
+            in_grid=in_grid, created=created or (path,),
         )  # fmt: skip
 
     def begin(self) -> None:
@@ -175,7 +193,7 @@ class RunDirectory:
         if not self._begun:
             _atomic_write(self.config_file, yaml.safe_dump(self.config, sort_keys=False))
             if self.overrides is not None:
-                _atomic_write(self.path / "overrides.yaml", yaml.safe_dump(list(self.overrides)))
+                _atomic_write(self.path / OVERRIDES_FILE, yaml.safe_dump(list(self.overrides)))
             self._begun = True
 
     @property
@@ -189,7 +207,7 @@ class RunDirectory:
             _unlock(self.path, self._lock_fd, remove=not self._begun)
             self._lock_fd = None
             if not self._begun:
-                _remove_if_empty(self.path)
+                _remove_if_empty(self._created)
 
     def record_failure(self, error: BaseException) -> None:
         """Append ``error``'s traceback to ``error.txt`` once the run has begun; in a grid, log it now too."""
@@ -269,6 +287,10 @@ def _unlock(path: Path, fd: int, *, remove: bool) -> None:
     os.close(fd)
 
 
-def _remove_if_empty(path: Path) -> None:
-    with contextlib.suppress(OSError):  # the folder holds something that is not ours
-        path.rmdir()
+def _remove_if_empty(folders: tuple[Path, ...]) -> None:
+    """Remove ``folders`` (deepest first) while they are empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:  # it holds something that is not ours (or is gone)
+            return

@@ -8,9 +8,11 @@ Hydra's message naming the key. Values live in the yaml files only: every field 
 
 The ``algo`` group follows Hydra's config-group schema pattern: :class:`AlgoConfig` holds
 what every method has, one subclass per method family adds its own settings, and each is
-stored in the group as ``<name>_schema`` (:data:`ALGO_SCHEMAS`) and named in the defaults of
-``recipes/config/algo/<name>.yaml``: first, or after the parent config whose schema it extends
-(values and sources in ``docs/settings.md``).
+stored as ``algo_<name>_schema`` (:data:`ALGO_SCHEMAS`) and named in the defaults of
+``recipes/config/algo/<name>.yaml`` (``/algo_<name>_schema@_here_``): first, or after the parent
+config whose schema it extends (values and sources in ``docs/settings.md``). The schemas sit at
+the top of the ConfigStore, not in the ``algo`` group, so ``--help`` lists only the methods as
+``algo`` options.
 """
 
 from __future__ import annotations
@@ -243,7 +245,7 @@ class AWACConfig(AlgoConfig):
     """clamp of exp(A / lambda)"""
 
 
-# algo/<name>.yaml -> its schema, stored in the ``algo`` group as ``<name>_schema``.
+# algo/<name>.yaml -> its schema, stored as ``algo_<name>_schema``.
 ALGO_SCHEMAS: dict[str, type[AlgoConfig]] = {
     "esr": ESRConfig,
     "sac": SACConfig,
@@ -415,8 +417,7 @@ class RunConfig:
 
 def register_configs() -> None:
     """Store the schemas in Hydra's ConfigStore: ``esr_o2o_schema`` (the recipe's first default)
-    and, in the ``algo`` group, ``<name>_schema`` of :data:`ALGO_SCHEMAS` (a default of
-    ``algo/<name>.yaml``).
+    and ``algo_<name>_schema`` of :data:`ALGO_SCHEMAS` (a default of ``algo/<name>.yaml``).
 
     Done when :mod:`torchrl_esr.train` is imported, so composing the recipe's config with
     Hydra's compose API works as soon as the package is.
@@ -424,7 +425,7 @@ def register_configs() -> None:
     store = ConfigStore.instance()
     store.store(name="esr_o2o_schema", node=RunConfig)
     for name, schema in ALGO_SCHEMAS.items():
-        store.store(group="algo", name=f"{name}_schema", node=schema)
+        store.store(name=f"algo_{name}_schema", node=schema)
 
 
 register_configs()

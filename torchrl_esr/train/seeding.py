@@ -1,18 +1,18 @@
-"""Seeds and thread counts of a training process."""
+"""Seeds and thread counts of a training process (torch is imported when first needed)."""
 
 from __future__ import annotations
 
 import os
 import random
 
-import numpy as np
-import torch
-
 __all__ = ["job_threads", "seed_everything", "set_threads"]
 
 
 def seed_everything(seed: int) -> None:
     """Seed Python's, NumPy's and torch's global generators."""
+    import numpy as np
+    import torch
+
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
@@ -46,4 +46,6 @@ def job_threads(threads: int | None, launcher: dict | None = None) -> int | None
 def set_threads(threads: int | None) -> None:
     """Use ``threads`` intra-op threads (``None``: PyTorch's default)."""
     if threads:
+        import torch
+
         torch.set_num_threads(threads)

@@ -1,6 +1,6 @@
 # AWAC (Nair et al., 2020): advantage-weighted actor, SAC-style twin-Q TD critic (docs/method.md section 5).
 defaults:
-  - awac_schema
+  - /algo_awac_schema@_here_
   - _self_
 name: awac
 awac_lambda: ${.per_hparams.${env.hparams}.awac_lambda}  # temperature lambda of exp(A / lambda)

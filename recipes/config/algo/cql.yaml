@@ -1,7 +1,7 @@
 # CQL (Kumar et al., 2020) with TorchRL's CQLLoss; the same loss offline and online.
 # Critics are network.sf_cells wide, the actor network.actor_cells.
 defaults:
-  - cql_schema
+  - /algo_cql_schema@_here_
   - _self_
 name: cql
 min_q_weight: 5.0        # conservative weight alpha; CORL's AntMaze cql_alpha (docs/method.md: Cal-QL's CORL value)

@@ -1,6 +1,6 @@
 # ESR-O2O (docs/method.md section 2). Network widths live in the scale group.
 defaults:
-  - esr_schema
+  - /algo_esr_schema@_here_
   - _self_
 name: esr
 agent: esr               # the learner (ablations keep it and change settings)

@@ -2,7 +2,7 @@
 # Critics (twin Q, V) are network.sf_cells wide, the actor network.actor_cells.
 # Expectile and temperature follow the env's published setting set (env.hparams; docs/settings.md).
 defaults:
-  - iql_schema
+  - /algo_iql_schema@_here_
   - _self_
 name: iql
 expectile: ${.per_hparams.${env.hparams}.expectile}

@@ -3,7 +3,7 @@
 # Departure: the N members are pre-trained jointly (one run, same batches), not in N runs.
 defaults:
   - cql
-  - off2on_schema  # after cql: it extends cql's schema
+  - /algo_off2on_schema@_here_  # after cql: it extends cql's schema
   - _self_
 name: off2on
 num_members: 5           # N; Off2On / docs/method.md

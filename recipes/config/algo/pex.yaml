@@ -2,7 +2,7 @@
 # offline critics), acting by a softmax over [Q(s, a_0), Q(s, a_1)] (docs/method.md section 5).
 defaults:
   - iql
-  - pex_schema  # after iql: it extends iql's schema
+  - /algo_pex_schema@_here_  # after iql: it extends iql's schema
   - _self_
 name: pex
 per_hparams:             # PEX's official code (the paper ran it with its defaults, App. A)

@@ -2,7 +2,7 @@
 # pi_bar a slow EMA of the actor (Polyak rate tau), tau_on annealed linearly to a floor (docs/method.md section 5).
 defaults:
   - iql
-  - proto_schema  # after iql: it extends iql's schema
+  - /algo_proto_schema@_here_  # after iql: it extends iql's schema
   - _self_
 name: proto
 tau_on_start: 1.0        # trust-region weight at the switch (project choice; docs/method.md fixes no number)

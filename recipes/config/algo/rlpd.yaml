@@ -2,7 +2,7 @@
 # `subsample` sampled target critics, actor on the mean of all, symmetric sampling (docs/method.md section 5).
 # No offline pre-training; critics are network.sf_cells wide.
 defaults:
-  - rlpd_schema
+  - /algo_rlpd_schema@_here_
   - _self_
 name: rlpd
 num_members: 10          # RLPD / docs/method.md

@@ -1,7 +1,7 @@
 # SAC from scratch on M_j (docs/method.md section 5): no pre-training, online transitions only.
 # The no-pre-training reference; twin critics network.sf_cells wide, actor network.actor_cells.
 defaults:
-  - sac_schema
+  - /algo_sac_schema@_here_
   - _self_
 name: sac
 alpha_init: 1.0          # SAC v2

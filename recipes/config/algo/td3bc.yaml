@@ -1,7 +1,7 @@
 # TD3+BC (Fujimoto & Gu, 2021) with TorchRL's TD3BCLoss; the same loss offline and online.
 # Deterministic tanh actor network.actor_cells wide, twin critics network.sf_cells.
 defaults:
-  - td3bc_schema
+  - /algo_td3bc_schema@_here_
   - _self_
 name: td3bc
 alpha: 2.5               # lambda = alpha / mean|Q|; TD3+BC paper

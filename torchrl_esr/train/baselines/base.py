@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import torch
 from tensordict.nn import TensorDictModuleBase
-from torchrl.objectives import LossModule, SoftUpdate
+from torchrl.objectives import LossModule
 
-from torchrl_esr.train.agent import LossAgent, trainable_parameters
+from torchrl_esr.train.agent import LossAgent, PolyakTargets, adam, trainable_parameters
 
 
 def target_entropy(value, action_dim: int) -> float | str:
@@ -27,5 +26,5 @@ class BaselineAgent(LossAgent):
         """Train ``loss`` from now on and act with ``policy``."""
         self.loss = loss
         self.policy = policy
-        self.target_updater = SoftUpdate(loss, tau=tau)
-        self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=self.lr)
+        self.target_updater = PolyakTargets(loss, tau)
+        self.optimizer = adam(trainable_parameters(loss), self.lr)

@@ -122,7 +122,7 @@ class Off2OnAgent:
         self.replay = BalancedReplay(offline, finetune_buffer.online_buffer, batch_size=finetune_buffer.batch_size)
         return offline_buffer, self.replay
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase:
+    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase:
         return self._online_update(batch) if self.loss is not None else self._offline_update(batch)
 
     def _offline_update(self, batch: TensorDictBase) -> TensorDictBase:

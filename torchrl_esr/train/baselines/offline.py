@@ -15,7 +15,7 @@ from torchrl.objectives import CQLLoss, IQLLoss, TD3BCLoss
 
 from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.objectives.awac import AWACLoss
-from torchrl_esr.train.agent import Agent, LossAgent, trainable_parameters
+from torchrl_esr.train.agent import Agent, LossAgent, adam, trainable_parameters
 from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
 from torchrl_esr.train.baselines.networks import make_critics, make_deterministic_actor, make_value, with_gaussian_noise
 
@@ -102,8 +102,8 @@ class TD3BCAgent(LossAgent):
         self._make_optimizers()
 
     def _make_optimizers(self) -> None:
-        self.optimizer = torch.optim.Adam(trainable_parameters(self.loss.qvalue_network_params), lr=self.lr)
-        self.actor_optimizer = torch.optim.Adam(trainable_parameters(self.loss.actor_network_params), lr=self.lr)
+        self.optimizer = adam(trainable_parameters(self.loss.qvalue_network_params), self.lr)
+        self.actor_optimizer = adam(trainable_parameters(self.loss.actor_network_params), self.lr)
 
     def _gradient_step(self, batch: TensorDictBase) -> TensorDictBase:
         metrics = self.loss(batch)
@@ -116,7 +116,7 @@ class TD3BCAgent(LossAgent):
             self.actor_optimizer.step()
         return metrics.detach()
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase:
+    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase:
         metrics = self._step(batch)
         if self.updates % self.policy_delay == 0:
             self.target_updater.step()

@@ -93,11 +93,11 @@ class PROTOAgent(BaselineAgent):
         self.replace_loss(online, online.actor_network, tau=self.algo["tau"])
         self.online = True
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase:
+    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase:
         if self.online:
             self.loss.tau_on.fill_(self.schedule(int(self.loss.online_updates)))
             self.loss.online_updates += 1
-        return super().update(batch)
+        return super().update(batch, diagnostics=diagnostics)
 
 
 def _pex_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:

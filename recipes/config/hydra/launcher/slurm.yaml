@@ -1,6 +1,9 @@
 # A grid on a SLURM cluster: one array job, one task per grid point (submitit).
 #   python recipes/esr_o2o.py -m experiment=paper_dmc hydra/launcher=slurm hydra.launcher.partition=<name>
 # Every setting below can be overridden the same way (hydra.launcher.<key>=<value>).
+# Preempted (SIGUSR2, SIGTERM) jobs checkpoint and are requeued; a job lost without a result (its step
+# killed, a node lost) fails its point once the others ended, and the same command resumes it: docs/grids.md.
+# Tested on a single-node cluster: bash .ci/slurm/cluster.sh start && make test-slurm
 defaults:
   - submitit_slurm
 

@@ -93,12 +93,20 @@ def test_documented_training_commands_compose_to_a_valid_config(doc, args):
 )
 def test_documented_collection_commands_compose(doc, args):
     config = _composed(REPO / "recipes" / "collect_config", "collect", args)
-    get_task_pair(config["env"])
+    for key, value in (arg.split("=", 1) for arg in args):  # every documented setting took effect
+        node = config
+        for part in key.split("."):
+            node = node[part]
+        assert str(node) == value or node == float(value), (doc, key, node, value)
+    assert get_task_pair(config["env"]).name == config["env"]
 
 
 @pytest.mark.parametrize("doc, args", commands("recipes/report.py"), ids=lambda x: x if isinstance(x, str) else "")
 def test_documented_report_commands_parse(doc, args):
-    runpy.run_path(str(REPO / "recipes" / "report.py"), run_name="report")["parse_args"](args)
+    parsed = runpy.run_path(str(REPO / "recipes" / "report.py"), run_name="report")["parse_args"](args)
+    assert parsed.sweep_dir == Path(args[0])  # the documented folder, and every documented flag, are read
+    for flag in (a for a in args[1:] if a.startswith("--")):
+        assert getattr(parsed, flag[2:].replace("-", "_")) not in (None, False), (doc, flag)
 
 
 def test_the_readmes_collect_command_is_the_one_a_run_prints():

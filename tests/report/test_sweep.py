@@ -21,16 +21,13 @@ from torchrl_esr.grid_launch import HASH_PREFIX
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
 from torchrl_esr.report.sweep import (
     ALL_SHARED,
-    CHECKPOINT_DIR_NAME,
-    ERROR_NAME,
-    LOCK_NAME,
     expected_points,
     pairwise_improvement,
     read_run,
     scan_sweep,
     write_sweep_report,
 )
-from torchrl_esr.train import run_dir
+from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.train.loop import Progress
 from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.summary import run_summary
@@ -263,7 +260,6 @@ def test_a_failed_run_shows_the_last_line_of_its_error_file(tmp_path):
     (record,) = scan_sweep(sweep).records
     assert record.status == "failed"
     assert record.note.endswith("error.txt: RuntimeError: Error(s) in loading state_dict for ESRLoss")
-    assert (ERROR_NAME, LOCK_NAME) == (run_dir.ERROR_FILE, run_dir.LOCK_FILE)  # the names the runs write
 
 
 def test_a_run_killed_without_an_error_is_stopped_and_says_where_the_grid_resumes_it(tmp_path):
@@ -272,14 +268,14 @@ def test_a_run_killed_without_an_error_is_stopped_and_says_where_the_grid_resume
     write_multirun(sweep, ["env=reacher", "algo=sac", "seed=0,1"])
     fresh = write_job(sweep, "sac", 0)  # killed before its first checkpoint
     resumable = write_job(sweep, "sac", 1)
-    (resumable / CHECKPOINT_DIR_NAME / "checkpoint-000000000000").mkdir(parents=True)
+    (RunLayout(resumable).checkpoint_dir / "checkpoint-000000000000").mkdir(parents=True)
     records = {r.point.seed: r for r in scan_sweep(sweep).records}
     assert [records[seed].status for seed in (0, 1)] == ["stopped", "stopped"]
     assert records[0].note.endswith("resumes it from the start (no checkpoint yet)")
     assert records[1].note.endswith("resumes it from its last checkpoint")
-    (fresh / ERROR_NAME).write_text("--- 2026-12-18 12:00:00, pid 1\nTraceback ...\nValueError: NaN in the batch\n")
+    error = "--- 2026-12-18 12:00:00, pid 1\nTraceback ...\nValueError: NaN in the batch\n"
+    RunLayout(fresh).error_file.write_text(error)
     assert scan_sweep(sweep).records[0].status == "failed"  # an error recorded: failed, not stopped
-    assert CHECKPOINT_DIR_NAME == run_dir.CHECKPOINT_DIR  # the name the runs write
 
 
 def test_the_probability_of_improvement_is_given_for_the_final_score_and_for_the_area(tmp_path):

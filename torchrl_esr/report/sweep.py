@@ -42,7 +42,6 @@ with its stratified-bootstrap interval.
 
 from __future__ import annotations
 
-import fcntl
 import itertools
 import json
 import os
@@ -64,6 +63,8 @@ from torchrl_esr.report.aggregate import (
 )
 from torchrl_esr.report.aggregate_plot import plot_curve_aggregates
 from torchrl_esr.report.table import format_score_table, score_summary
+from torchrl_esr.runs.layout import ERROR_FILE, HYDRA_DIR, RunLayout
+from torchrl_esr.runs.lock import lock_is_held
 
 __all__ = [
     "ALL_SHARED",
@@ -85,11 +86,7 @@ UNFINISHED = ("running", "stopped", "failed", "missing")  # what the same grid c
 METRICS = ("score", "return")  # the first one an evaluation has is the run's score
 # run-folder files that torchrl_esr.train.run_dir writes (named here, not imported: the report reads
 # folders without the training stack; tests/report/test_sweep.py checks that the names agree)
-LOCK_NAME = ".lock"
-ERROR_NAME = "error.txt"
-CHECKPOINT_DIR_NAME = "checkpoints"
 MULTIRUN_FILE = "multirun.yaml"
-HYDRA_DIR = ".hydra"
 NO_DATASET = "none"  # dataset.kind of a run without offline data (torchrl_esr.data); its level is reported as this
 # Grid keys -> where they live in the resolved config; override keys that set them.
 GRID_KEYS = {"env": ("env", "name"), "algo": ("algo", "name"), "level": ("dataset", "level"), "seed": ("seed",)}
@@ -255,39 +252,6 @@ def _inferred_points(points: Iterable[GridPoint]) -> list[GridPoint]:
 
 
 # ------------------------------------------------------------------ run folders
-def _pid_alive(lock: Path) -> bool:
-    """Whether the process whose id ``lock`` holds exists (on this host)."""
-    try:
-        match = re.search(r"\d+", lock.read_text())
-    except (OSError, UnicodeDecodeError):
-        return False
-    if match is None:
-        return False
-    try:
-        os.kill(int(match.group()), 0)  # signal 0: only checks that the process exists
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True  # it exists, under another user
-    return True
-
-
-def _lock_is_live(lock: Path) -> bool:
-    """Whether ``lock`` is held: an ``fcntl`` lock on it (the recipe's ``RunDirectory`` takes one),
-    or, where the file system has no flock, a live process id written in it."""
-    if not lock.exists():
-        return False
-    try:
-        with lock.open("a") as handle:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            fcntl.flock(handle, fcntl.LOCK_UN)
-    except BlockingIOError:
-        return True
-    except OSError:
-        return _pid_alive(lock)  # no flock on this file system: trust the pid
-    return False
-
-
 def _overrides_of(run: Path) -> dict[str, str]:
     """The run's own ``overrides.yaml`` (the recipe's), else Hydra's, else its folder name (``k=v,k=v``,
     a grid point's name; a hashed name's ``sha256-...`` item says nothing)."""
@@ -356,18 +320,18 @@ def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults:
         if not (summary.get("online") or {}).get("score"):
             return RunRecord(point, "failed", run, summary, note="summary.json holds no online evaluation")
         return RunRecord(point, "finished", run, summary)
-    if _lock_is_live(run / LOCK_NAME):
+    if lock_is_held(RunLayout(run).lock_file):
         return RunRecord(point, "running", run)
     logs = sorted(run.glob("*.log"))
     note = "no summary.json and no live lock" + (f"; log: {logs[0].name}" if logs else "")
-    if (run / ERROR_NAME).is_file():
+    if RunLayout(run).error_file.is_file():
         status = "failed"
-        note += f"; {ERROR_NAME}: {_last_error(run / ERROR_NAME)}"
+        note += f"; {ERROR_FILE}: {_last_error(RunLayout(run).error_file)}"
     elif elsewhere is not None:  # refused at start-up (the refusal is in the grid's log), or run elsewhere
         status = "failed"
     else:
         status = "stopped"
-        checkpoints = run / CHECKPOINT_DIR_NAME
+        checkpoints = RunLayout(run).checkpoint_dir
         has_checkpoint = checkpoints.is_dir() and any(checkpoints.iterdir())
         note += "; no error recorded: the same grid command resumes it " + (
             "from its last checkpoint" if has_checkpoint else "from the start (no checkpoint yet)"

@@ -26,7 +26,6 @@ ended.
 
 from __future__ import annotations
 
-import fcntl
 import json
 import logging
 import os
@@ -38,6 +37,8 @@ from pathlib import Path
 import yaml
 
 from torchrl_esr.errors import ConfigError
+from torchrl_esr.runs.layout import RunLayout
+from torchrl_esr.runs.lock import RunLock
 
 logger = logging.getLogger(__name__)
 
@@ -46,10 +47,6 @@ logger = logging.getLogger(__name__)
 RESUMABLE_CHANGES = frozenset(
     {"resume", "progress", "threads", "logger", "run_dir", "shared_pretraining", "experiment_name"}
 )
-LOCK_FILE = ".lock"
-ERROR_FILE = "error.txt"
-OVERRIDES_FILE = "overrides.yaml"
-CHECKPOINT_DIR = "checkpoints"
 # Settings added to the configs after runs were started, each with the value that behaves as
 # its absence did: a run whose saved config lacks one resumes when the new config holds that value.
 ADDED_SETTINGS = {
@@ -64,6 +61,10 @@ ADDED_SETTINGS = {
     "algo.finetune_sr": False,
 }
 _ABSENT = "<missing>"
+_BUSY = (
+    "Another process (pid {pid}) is running in {folder}; two runs never share a folder. "
+    "Wait for it to finish (or stop it), or choose another run_dir."
+)
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -100,7 +101,7 @@ def resume_mode(resume: bool | str | None, *, in_grid: bool) -> str:
     return mode
 
 
-class RunDirectory:
+class RunDirectory(RunLayout):
     """The files of one run under ``path``; open it with :meth:`open`.
 
     Use it as a context manager: the lock is released on exit, and a start that failed
@@ -113,17 +114,17 @@ class RunDirectory:
         config: dict,
         *,
         resuming: bool,
-        lock_fd: int,
+        lock: RunLock,
         threads: int | None = None,
         overrides: list[str] | None = None,
         in_grid: bool = False,
         created: tuple[Path, ...] = (),
     ):
-        self.path = Path(path)
+        super().__init__(path)
         self.in_grid = in_grid  # a job of a Hydra multirun, whose exceptions Hydra holds back until the grid ends
         self.config = config
         self.resuming = resuming
-        self._lock_fd: int | None = lock_fd
+        self._lock: RunLock | None = lock
         self._begun = resuming
         self.threads = threads  # intra-op threads of this job (None: PyTorch's default)
         self.overrides = overrides  # the command-line overrides (written by begin)
@@ -153,16 +154,16 @@ class RunDirectory:
         mode = resume_mode(resume, in_grid=in_grid)
         created = tuple(p for p in (path, *path.parents) if not p.exists())
         path.mkdir(parents=True, exist_ok=True)
-        lock_fd = _lock(path)
+        lock = RunLock(RunLayout(path).lock_file, refusal=_BUSY.replace("{folder}", str(path)))
         try:
-            saved = path / "config.yaml"
+            saved = RunLayout(path).config_file
             if saved.exists():
                 if mode == "false":
                     raise ConfigError(
                         f"{path} already holds a run. Pass resume=true to continue it, or choose another run_dir "
                         "(the default makes a new timestamped folder per run)."
                     )
-                started_with = path / OVERRIDES_FILE
+                started_with = RunLayout(path).overrides_file
                 if resumed_config is not None and started_with.exists():
                     config = resumed_config(yaml.safe_load(started_with.read_text()) or []) or config
                 changed = config_differences(yaml.safe_load(saved.read_text()), config, ignore=RESUMABLE_CHANGES)
@@ -178,13 +179,13 @@ class RunDirectory:
                     "the run to continue, or drop resume=true to start a new run."
                 )
         except BaseException as error:
-            _unlock(path, lock_fd, remove=not saved.exists())
+            lock.release(remove=not saved.exists())
             _remove_if_empty(created or (path,))
             if in_grid:
                 logger.error("The run in %s was refused: %s", path, error)
             raise
         return cls(
-            path, config, resuming=saved.exists(), lock_fd=lock_fd, threads=threads, overrides=overrides,
+            path, config, resuming=saved.exists(), lock=lock, threads=threads, overrides=overrides,
             in_grid=in_grid, created=created or (path,),
         )  # fmt: skip
 
@@ -193,7 +194,7 @@ class RunDirectory:
         if not self._begun:
             _atomic_write(self.config_file, yaml.safe_dump(self.config, sort_keys=False))
             if self.overrides is not None:
-                _atomic_write(self.path / OVERRIDES_FILE, yaml.safe_dump(list(self.overrides)))
+                _atomic_write(self.overrides_file, yaml.safe_dump(list(self.overrides)))
             self._begun = True
 
     @property
@@ -203,9 +204,9 @@ class RunDirectory:
 
     def close(self) -> None:
         """Release the lock; a start that never began leaves nothing behind."""
-        if self._lock_fd is not None:
-            _unlock(self.path, self._lock_fd, remove=not self._begun)
-            self._lock_fd = None
+        if self._lock is not None:
+            self._lock.release(remove=not self._begun)
+            self._lock = None
             if not self._begun:
                 _remove_if_empty(self._created)
 
@@ -230,61 +231,8 @@ class RunDirectory:
             self.record_failure(error)
         self.close()
 
-    @property
-    def config_file(self) -> Path:
-        return self.path / "config.yaml"
-
-    @property
-    def error_file(self) -> Path:
-        return self.path / ERROR_FILE
-
-    @property
-    def checkpoint_dir(self) -> Path:
-        return self.path / CHECKPOINT_DIR
-
-    @property
-    def pretrained_file(self) -> Path:
-        return self.path / "pretrained.pt"
-
-    @property
-    def summary_file(self) -> Path:
-        return self.path / "summary.json"
-
-    @property
-    def plot_file(self) -> Path:
-        return self.path / "learning_curve.png"
-
-    @property
-    def log_dir(self) -> Path:
-        return self.path / "logs"
-
     def write_summary(self, summary: dict) -> None:
         _atomic_write(self.summary_file, json.dumps(summary, indent=2))
-
-
-def _lock(path: Path) -> int:
-    """An exclusive lock on ``path/.lock`` (holding this process id), or a ConfigError naming the holder."""
-    fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-        os.close(fd)
-        raise ConfigError(
-            f"Another process (pid {holder}) is running in {path}; two runs never share a folder. "
-            "Wait for it to finish (or stop it), or choose another run_dir."
-        ) from None
-    os.ftruncate(fd, 0)
-    os.pwrite(fd, str(os.getpid()).encode(), 0)
-    return fd
-
-
-def _unlock(path: Path, fd: int, *, remove: bool) -> None:
-    """Release the lock; ``remove`` also deletes the lock file (only for a folder about to be removed)."""
-    if remove:
-        (path / LOCK_FILE).unlink(missing_ok=True)
-    fcntl.flock(fd, fcntl.LOCK_UN)
-    os.close(fd)
 
 
 def _remove_if_empty(folders: tuple[Path, ...]) -> None:

@@ -8,12 +8,14 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SoftUpdate
 
 from torchrl_esr.modules import make_actor, make_esr_networks, specs_from_dims
-from torchrl_esr.objectives import ESRLoss
+from torchrl_esr.objectives import ESRLoss, ESRVariant
 
 OBS, ACT = 3, 2
 
 
-def make_loss(n=4, ensemble="full", head="mlp", feature="observation", observation_key="observation", **kwargs):
+def make_loss(
+    n=4, ensemble="full", head="mlp", feature="observation", observation_key="observation", target=None, **kwargs
+):
     observation_spec, action_spec = specs_from_dims(OBS, ACT)
     nets = make_esr_networks(
         observation_spec["observation"],
@@ -27,13 +29,12 @@ def make_loss(n=4, ensemble="full", head="mlp", feature="observation", observati
         actor_cells=(16,),
         observation_key=observation_key,
     )
-    if ensemble == "vanilla":
-        kwargs.setdefault("target", "min")
+    if target is None:
+        target = "min" if ensemble == "vanilla" else "independent"
     if kwargs.get("reduction") == "none":
         kwargs.setdefault("scalar_output_mode", "exclude")
-    return ESRLoss(
-        nets.actor, nets.successor_features, nets.qvalue, feature=nets.feature, head_inputs=nets.head_inputs, **kwargs
-    )
+    variant = ESRVariant(target=target, head_inputs=nets.head_inputs)
+    return ESRLoss(nets.actor, nets.successor_features, nets.qvalue, feature=nets.feature, variant=variant, **kwargs)
 
 
 def make_batch(batch=8, obs=OBS, act=ACT, terminated=None, observation_key="observation"):
@@ -118,6 +119,14 @@ def test_mismatched_ensemble_sizes_are_rejected():
     other = make_esr_networks(*specs_from_dims(OBS, ACT), num_members=3, sf_cells=(8,), head_cells=(8,))
     with pytest.raises(ValueError, match="4 members and the Q heads 3"):
         ESRLoss(nets.actor, nets.successor_features, other.qvalue)
+
+
+@pytest.mark.parametrize(
+    "field, value", [("target", "max"), ("head_inputs", "some"), ("next_features_for_q", "bar"), ("term_reduction", "")]
+)
+def test_a_variant_outside_its_choices_is_rejected(field, value):
+    with pytest.raises(ValueError, match=f"{field} must be one of"):
+        ESRVariant(**{field: value})
 
 
 def test_target_entropy_auto_is_torchrls_minus_action_dim_and_the_scale_gives_rlpds_half():

@@ -5,7 +5,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
-from torchrl_esr.objectives import ESRLoss
+from torchrl_esr.objectives import ESRLoss, ESRVariant
 from torchrl_esr.train.agent import ESRAgent
 
 OBS, ACT = 3, 2
@@ -27,7 +27,7 @@ def make_nets(n=2, head="mlp", cells=(16,)):
 
 def make_loss(n=2, head="mlp", **kwargs):
     nets = make_nets(n, head)
-    return ESRLoss(nets.actor, nets.successor_features, nets.qvalue, head_inputs=nets.head_inputs, **AUTHOR, **kwargs)
+    return ESRLoss(nets.actor, nets.successor_features, nets.qvalue, variant=ESRVariant.authors_code(), **kwargs)
 
 
 def hand_batch():
@@ -66,7 +66,7 @@ def random_batch(batch=8):
 def test_the_structure_has_no_psi_layernorm_and_q_of_shape_heads_members_batch():
     nets = make_nets(n=3)
     assert nets.successor_features.net.norms is None and nets.qvalue.net.norms is not None
-    loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, head_inputs="all", **AUTHOR)
+    loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, variant=ESRVariant.authors_code())
     _, meta = loss.qvalue_loss(random_batch(5))
     assert meta["q"].shape == (3, 3, 5) and meta["target_q"].shape == (3, 3, 5)
 
@@ -150,6 +150,10 @@ def agent(n=2):
         bc_coef=1.0,
         **AUTHOR,
     )
+
+
+def test_the_agent_reads_the_authors_code_from_its_flat_settings_and_the_networks():
+    assert agent().loss.variant == ESRVariant.authors_code() == ESRVariant(head_inputs="all", **AUTHOR)
 
 
 def test_sequential_updates_step_psi_before_q_reads_it():

@@ -15,7 +15,7 @@ from torchrl.objectives import SoftUpdate
 from torchrl.objectives.value import TD0Estimator
 
 from torchrl_esr.modules import make_actor, make_esr_networks, specs_from_dims
-from torchrl_esr.objectives import ESRLoss
+from torchrl_esr.objectives import ESRLoss, ESRVariant
 
 OBS, ACT, HIDDEN, N = 3, 2, 16, 3
 
@@ -103,9 +103,10 @@ def test_plain_tensordict_modules_give_the_batched_ensembles_numbers_and_gradien
     nets = make_esr_networks(
         *specs_from_dims(OBS, ACT), num_members=N, ensemble=ensemble, sf_cells=(HIDDEN,), head_cells=(HIDDEN,)
     )
-    fast = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, head_inputs=head_inputs)
+    variant = ESRVariant(head_inputs=head_inputs)
+    fast = ESRLoss(nets.actor, nets.successor_features, nets.qvalue, variant=variant)
     plain = ESRLoss(
-        copy.deepcopy(nets.actor), mlp_psi(), mlp_q(), num_sf_nets=num_sf, num_qvalue_nets=N, head_inputs=head_inputs
+        copy.deepcopy(nets.actor), mlp_psi(), mlp_q(), num_sf_nets=num_sf, num_qvalue_nets=N, variant=variant
     )
     for name in (
         "sf_network_params",

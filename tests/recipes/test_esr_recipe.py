@@ -434,6 +434,6 @@ def test_every_algo_config_builds_its_agent(algo):
         assert agent.loss.qvalue_network.num_members == heads
         expected_psi = 1 if algo in ("esr_vanilla", "esr_shared_sr") else heads
         assert agent.loss.sf_network.num_members == expected_psi
-        assert agent.loss.target == ("min" if algo in ("esr_vanilla", "esr_author") else "independent")
-        assert agent.loss.head_inputs == ("all" if algo == "esr_author" else "own")
+        assert agent.loss.variant.target == ("min" if algo in ("esr_vanilla", "esr_author") else "independent")
+        assert agent.loss.variant.head_inputs == ("all" if algo == "esr_author" else "own")
         assert agent.sequential_updates == (algo == "esr_author")

@@ -7,16 +7,21 @@ import itertools
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
+import pytest
 import torch
+import torchrl
 from tensordict import TensorDict
 from torchrl.modules import TanhNormal
 from torchrl.modules.distributions.utils import rsample_and_log_prob
 from torchrl.objectives import SoftUpdate
+from torchrl.objectives.utils import TargetNetUpdater
 from train_fakes import random_batch
 
 from torchrl_esr.modules import make_esr_networks, specs_from_dims, tanh_normal_network, tanh_normal_rsample
+from torchrl_esr.objectives import ESRLoss
 from torchrl_esr.train.agent import ESRAgent, PolyakTargets, adam
 
 OBS, ACT = 5, 3
@@ -107,6 +112,26 @@ def test_polyak_targets_give_soft_updates_numbers_and_skip_a_frozen_psi():
     targets.step()
     assert len(targets.targets) == len(list(agent.loss.target_qvalue_network_params.values(True, True)))
     assert (agent.loss.target_sf_network_params == psi_bar).all()
+
+
+def test_polyak_targets_are_torchrls_target_updater_and_keep_the_targets_a_loss_was_given(monkeypatch):
+    monkeypatch.setattr(torchrl._utils, "RL_WARNINGS", True)  # the tests' conftest silences TorchRL's warnings
+    torch.manual_seed(0)
+    nets = make_esr_networks(*specs_from_dims(OBS, ACT), num_members=2, sf_cells=(8,), head_cells=(8,))
+    loss = ESRLoss(nets.actor, nets.successor_features, nets.qvalue).make_value_estimator(gamma=0.9)
+    with pytest.warns(UserWarning, match="No target network updater"):
+        loss(make_batch())
+    with torch.no_grad():  # targets carried into a loss built at the switch (PEX, PROTO) differ from its sources
+        for target in loss.target_qvalue_network_params.values(True, True):
+            target.add_(1.0)
+    carried = loss.target_qvalue_network_params.clone()
+    targets = PolyakTargets(loss, tau=0.05)
+    assert isinstance(targets, TargetNetUpdater) and targets.initialized
+    assert (loss.target_qvalue_network_params == carried).all()  # SoftUpdate's init_ would copy the sources here
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loss(make_batch())
+    assert not [w for w in caught if "No target network updater" in str(w.message)]
 
 
 def test_fused_adam_agrees_with_single_tensor_adam_to_rounding():

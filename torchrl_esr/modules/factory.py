@@ -30,7 +30,7 @@ class ESRNetworks:
 
     @property
     def head_inputs(self) -> str:
-        """``ESRLoss(head_inputs=...)`` for this structure: ``"all"`` for ``all_pairs``, else ``"own"``."""
+        """``ESRVariant(head_inputs=...)`` for this structure: ``"all"`` for ``all_pairs``, else ``"own"``."""
         return "all" if self.ensemble == "all_pairs" else "own"
 
 
@@ -63,8 +63,8 @@ def make_esr_networks(
         num_members: ``n``, the number of Q heads (and of psi members for ``"full"`` and ``"all_pairs"``).
         ensemble: ``"full"`` (n psi, n heads: ESR-O2O), ``"shared_sr"`` (one psi shared by n heads:
             "w/o ensemble SR"), ``"vanilla"`` (one psi, two heads; pair it with
-            ``ESRLoss(target="min")``), ``"all_pairs"`` (n psi, n heads, every head reading every
-            psi member: the authors' released code; pair it with ``ESRLoss(head_inputs="all")``,
+            ``ESRVariant(target="min")``), ``"all_pairs"`` (n psi, n heads, every head reading every
+            psi member: the authors' released code; pair it with ``ESRVariant(head_inputs="all")``,
             which :attr:`ESRNetworks.head_inputs` gives). ``num_members`` is ignored for ``"vanilla"``.
         head: ``"mlp"`` or ``"linear"`` (Q = psi^T w).
         feature: basic feature phi, see :class:`BasicFeature`.

@@ -4,6 +4,7 @@ from torchrl_esr._lazy import lazy_package
 
 _EXPORTS = {
     "ESRLoss": "torchrl_esr.objectives.esr",
+    "ESRVariant": "torchrl_esr.objectives.esr_variant",
     "OptimisticESRLoss": "torchrl_esr.objectives.esr_optimistic",
 }
 __all__ = sorted(_EXPORTS)

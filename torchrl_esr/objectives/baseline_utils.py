@@ -1,7 +1,7 @@
-"""Small pieces shared by the baseline losses (AWAC, Off2On, PROTO, PEX).
+"""Small pieces shared by the losses: the baselines (AWAC, Off2On, PROTO, PEX) and ESRLoss.
 
 Nothing here is a loss on its own: a value-estimator mixin that gives a loss the
-TorchRL ``make_value_estimator`` contract (TD0 by default), and helpers that evaluate a
+TorchRL ``make_value_estimator`` contract (TD0 by default; ESRLoss's too), and helpers that evaluate a
 :class:`~torchrl.modules.ProbabilisticActor` over a stack of parameters in one
 vmapped call.
 """
@@ -23,7 +23,7 @@ from torchrl.objectives.utils import ValueEstimators, _vmap_func, dispatch_value
 
 @dataclass
 class ActorCriticKeys:
-    """Tensordict keys of an actor-critic loss (AWAC, Off2On); remap them with ``set_keys(...)``.
+    """Tensordict keys of an actor-critic loss (AWAC, Off2On, ESRLoss's base); remap them with ``set_keys(...)``.
 
     Attributes:
         action: the dataset action. Defaults to ``"action"``.
@@ -48,7 +48,9 @@ class TDValueEstimatorMixin:
 
     The loss computes the next-state value itself, writes it to
     ``("next", tensor_keys.value)`` and calls ``self.value_estimator.value_estimate(td)``
-    (as :class:`~torchrl.objectives.SACLoss` does), so the estimator needs no network.
+    (as :class:`~torchrl.objectives.SACLoss` does), so the estimator needs no network; or,
+    as :class:`~torchrl_esr.objectives.ESRLoss`, computes the TD(0) target itself with the
+    estimator's ``gamma`` and narrows ``SUPPORTED_VALUE_ESTIMATORS`` to TD0.
     The loss class must define ``tensor_keys.value/reward/done/terminated`` and
     ``deactivate_vmap``.
     """

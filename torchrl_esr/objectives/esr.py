@@ -19,29 +19,20 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
 from torchrl.modules.distributions.utils import rsample_and_log_prob
 from torchrl.objectives.common import LossModule
-from torchrl.objectives.utils import (
-    ValueEstimators,
-    _cache_values,
-    _vmap_func,
-    dispatch_value_estimator,
-    distance_loss,
-)
+from torchrl.objectives.utils import ValueEstimators, _cache_values, _vmap_func, distance_loss
 
 from torchrl_esr.modules.actor import tanh_normal_network, tanh_normal_rsample
 from torchrl_esr.modules.ensemble import EnsembleLayerNorm
 from torchrl_esr.modules.features import BasicFeature, FeatureKind
 from torchrl_esr.modules.successor import QHeadEnsemble, SuccessorFeatureEnsemble
-
-TargetKind = Literal["independent", "min"]
-HeadInputs = Literal["own", "all"]
-NextFeatures = Literal["target", "online"]
-TermReduction = Literal["sum", "mean"]
+from torchrl_esr.objectives.baseline_utils import ActorCriticKeys, TDValueEstimatorMixin
+from torchrl_esr.objectives.esr_variant import ESRVariant
 
 LOSS_KEYS = ("loss_sr", "loss_qvalue", "loss_actor", "loss_alpha")
 DIAGNOSTIC_KEYS = ("alpha", "entropy", "q_mean", "q_std", "q_target_mean", "sr_error")
 
 
-class ESRLoss(LossModule):
+class ESRLoss(TDValueEstimatorMixin, LossModule):
     r"""The ESR-O2O losses: successor features, Q heads on them, a SAC-style actor and temperature.
 
     On a batch ``(s, a, r, s', terminated)`` with ``a' ~ pi(.|s')`` and ``a~ ~ pi(.|s)``
@@ -56,23 +47,11 @@ class ESRLoss(LossModule):
         L_actor = mean[alpha log pi(a~|s) - min_k Q_k(psi_k(s, a~))] + bc_coef mean ||a~ - a||^2
         L_alpha = mean[-alpha (log pi(a~|s) + target_entropy)]
 
-    Member ``k`` bootstraps from its own target (``target="independent"``, as in MSG) or all
-    heads from the minimum over target heads (``target="min"``, the vanilla-SR ablation).
-    Truncation keeps bootstrapping; only ``terminated`` stops it. ``L_q`` sees psi detached
-    unless ``sr_grad_from_q=True``, so psi stays a reward-agnostic representation of the
-    dynamics. The actor's gradient flows through psi and Q into ``a~`` only, never into their
-    parameters. The BC term is the squared distance between the actor's sample and the
-    dataset action (TD3+BC's form).
-
-    The authors' released code (``docs/method.md`` section 2b) is the option set
-    ``head_inputs="all", target="min", next_features_for_q="online", term_reduction="mean"``:
-    every head j reads every psi member i, so Q is ``[heads, members, B]``; the target of
-    member i is ``r + gamma (1 - terminated) (min_j Q_bar_j(psi_i(s', a')) - alpha log pi(a'|s'))``
-    with psi_i(s', a') from the online psi network; the actor maximises
-    ``mean_i min_j Q_j(psi_i(s, a~))``; losses are means over heads, members, feature and
-    action dimensions. ``target="independent"`` with ``head_inputs="all"`` makes head j
-    bootstrap from its own target head. The released code masks no terminal states; this
-    loss keeps the termination mask (identical on tasks that never terminate, such as DMC).
+    Member ``k`` bootstraps from its own target (as in MSG). Truncation keeps bootstrapping;
+    only ``terminated`` stops it. ``L_q`` sees psi detached unless ``sr_grad_from_q=True``, so
+    psi stays a reward-agnostic representation of the dynamics. The actor's gradient flows
+    through psi and Q into ``a~`` only, never into their parameters. The BC term is the squared
+    distance between the actor's sample and the dataset action (TD3+BC's form).
 
     Args:
         actor_network: a ``ProbabilisticActor`` (tanh-normal); it reads its own ``in_keys``.
@@ -91,15 +70,9 @@ class ESRLoss(LossModule):
         num_qvalue_nets: Q heads of a plain module (``None``: 10, the paper's ``n``). Read from
             the module for a ``QHeadEnsemble``.
         feature: basic feature phi, a :class:`BasicFeature` or its kind (default ``"observation"``).
-        target: ``"independent"`` (default) or ``"min"``.
-        head_inputs: ``"own"`` (default: head k reads psi member k, or the shared psi) or
-            ``"all"`` (every head reads every member, Q ``[heads, members, B]``; actor on the
-            mean over members of the minimum over heads).
-        next_features_for_q: where the Q target reads psi(s', a'): ``"target"`` (default, psi_bar)
-            or ``"online"`` (the online psi, without gradient).
-        term_reduction: how a sample's loss combines ensemble members and vector entries:
-            ``"sum"`` (default, the equations above) or ``"mean"`` (means over members, heads,
-            successor-feature entries and action entries of the BC term).
+        variant: the readings of these losses the project compared and did not adopt, an
+            :class:`~torchrl_esr.objectives.ESRVariant` (``None``: the paper's text, the equations
+            above): the vanilla-SR ablation's shared minimum target, the authors' released code.
         backup_entropy: subtract ``alpha log pi(a'|s')`` in the Q target (default ``True``).
         sr_grad_from_q: let ``L_q`` push gradients into psi (default ``False``).
         bc_coef: weight of the behaviour-cloning term of the actor loss (default 0).
@@ -125,7 +98,9 @@ class ESRLoss(LossModule):
             ``priority_weight`` when present (``"auto"``) or never (``False``).
 
     The optimistic actor screened for the switch (``docs/method.md`` section 2.9) is a subclass,
-    :class:`~torchrl_esr.objectives.esr_optimistic.OptimisticESRLoss`.
+    :class:`~torchrl_esr.objectives.esr_optimistic.OptimisticESRLoss`. ``make_value_estimator`` is
+    :class:`~torchrl_esr.objectives.baseline_utils.TDValueEstimatorMixin`'s, TD(0) only: the loss computes
+    its TD(0) targets itself, with the estimator's ``gamma`` (default 0.99).
 
     ``forward`` returns ``loss_sr`` (0 without graph once psi is frozen), ``loss_qvalue``,
     ``loss_actor``, ``loss_alpha`` and detached diagnostics. :meth:`sr_loss`,
@@ -148,38 +123,25 @@ class ESRLoss(LossModule):
     """
 
     @dataclass
-    class _AcceptedKeys:
+    class _AcceptedKeys(ActorCriticKeys):
         """Tensordict keys the loss reads and writes; remap them with ``set_keys``.
+
+        Those of :class:`~torchrl_esr.objectives.baseline_utils.ActorCriticKeys` (``action`` is also
+        where sampled actions are written for psi; ``state_action_value`` the Q heads' output), and:
 
         Attributes:
             observation: the observation phi is computed from (and ``("next", observation)``).
                 Defaults to ``"observation"``. The networks read their own ``in_keys``.
-            action: the dataset action, and where sampled actions are written for psi.
-                Defaults to ``"action"``.
-            reward: reward, read under ``"next"``. Defaults to ``"reward"``.
-            done: done flag, read under ``"next"``. Defaults to ``"done"``.
-            terminated: termination flag, read under ``"next"``. Defaults to ``"terminated"``.
-            value: next-state value handed to the value estimator. Defaults to ``"state_value"``.
             priority: where the per-sample TD error is written. Defaults to ``"td_error"``.
-            priority_weight: importance weights of a prioritised buffer. Defaults to ``"priority_weight"``.
             successor_features: psi's output, the Q heads' input. Defaults to ``"successor_features"``.
-            state_action_value: the Q heads' output. Defaults to ``"state_action_value"``.
         """
 
         observation: NestedKey = "observation"
-        action: NestedKey = "action"
-        reward: NestedKey = "reward"
-        done: NestedKey = "done"
-        terminated: NestedKey = "terminated"
-        value: NestedKey = "state_value"
         priority: NestedKey = "td_error"
-        priority_weight: NestedKey = "priority_weight"
         successor_features: NestedKey = "successor_features"
-        state_action_value: NestedKey = "state_action_value"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
-    default_value_estimator = ValueEstimators.TD0
     SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0,)
 
     actor_network: ProbabilisticActor
@@ -201,10 +163,7 @@ class ESRLoss(LossModule):
         num_sf_nets: int | None = None,
         num_qvalue_nets: int | None = None,
         feature: BasicFeature | FeatureKind = "observation",
-        target: TargetKind = "independent",
-        head_inputs: HeadInputs = "own",
-        next_features_for_q: NextFeatures = "target",
-        term_reduction: TermReduction = "sum",
+        variant: ESRVariant | None = None,
         backup_entropy: bool = True,
         sr_grad_from_q: bool = False,
         bc_coef: float = 0.0,
@@ -225,54 +184,52 @@ class ESRLoss(LossModule):
         deactivate_vmap: bool = False,
         use_prioritized_weights: bool | Literal["auto"] = "auto",
     ):
-        for name, value, choices in (
-            ("target", target, ("independent", "min")),
-            ("head_inputs", head_inputs, ("own", "all")),
-            ("next_features_for_q", next_features_for_q, ("target", "online")),
-            ("term_reduction", term_reduction, ("sum", "mean")),
-            ("scalar_output_mode", scalar_output_mode, (None, "exclude", "non_tensor")),
-        ):
-            if value not in choices:
-                raise ValueError(f"{name} must be one of {choices}, got {value!r}.")
-        if alpha_init <= 0:
-            raise ValueError(f"alpha_init must be positive, got {alpha_init}.")
-        if max_alpha is not None and min_alpha is not None and max_alpha < min_alpha:
-            raise ValueError(f"max_alpha ({max_alpha}) must be >= min_alpha ({min_alpha}).")
         super().__init__()
         self._in_keys = None
         self._out_keys = None
         self.feature = feature if isinstance(feature, BasicFeature) else BasicFeature(feature)
-        self.target = target
-        self.head_inputs = head_inputs
-        self.next_features_for_q = next_features_for_q
-        self.term_reduction = term_reduction
-        self.backup_entropy = backup_entropy
-        self.sr_grad_from_q = sr_grad_from_q
-        self.bc_coef = bc_coef
+        self.variant = ESRVariant() if variant is None else variant
+        self.backup_entropy, self.sr_grad_from_q, self.bc_coef = backup_entropy, sr_grad_from_q, bc_coef
         self.loss_function = loss_function
         self.reduction = reduction
+        self.scalar_output_mode = _scalar_output_mode(reduction, scalar_output_mode)
         self.use_prioritized_weights = use_prioritized_weights
         self.sr_frozen = False
         self.delay_actor, self.delay_sf, self.delay_qvalue = delay_actor, delay_sf, delay_qvalue
+        self._convert_networks(actor_network, sf_network, qvalue_network, num_sf_nets, num_qvalue_nets, separate_losses)
+        self.deactivate_vmap = deactivate_vmap
+        self._make_temperature(alpha_init, min_alpha, max_alpha, fixed_alpha)
+        self._target_entropy = target_entropy
+        self.target_entropy_scale = target_entropy_scale
+        self._action_spec = action_spec
 
+    def _convert_networks(
+        self,
+        actor_network: ProbabilisticActor,
+        sf_network: TensorDictModule | list[TensorDictModule],
+        qvalue_network: TensorDictModule | list[TensorDictModule],
+        num_sf_nets: int | None,
+        num_qvalue_nets: int | None,
+        separate_losses: bool,
+    ) -> None:
+        """The three networks as functional parameters (with their targets), ensembles expanded or kept batched."""
         self._batched_sf = isinstance(sf_network, SuccessorFeatureEnsemble)
         self._batched_q = isinstance(qvalue_network, QHeadEnsemble)
         self.num_members = _ensemble_size(qvalue_network, num_qvalue_nets, "num_qvalue_nets", default=10)
         self.num_sf_members = _ensemble_size(sf_network, num_sf_nets, "num_sf_nets", default=self.num_members)
-        if head_inputs == "own" and self.num_sf_members not in (1, self.num_members):
+        if self.variant.head_inputs == "own" and self.num_sf_members not in (1, self.num_members):
             raise ValueError(
                 f"The successor-feature ensemble has {self.num_sf_members} members and the Q heads "
                 f"{self.num_members}: use one psi per head, or a single psi shared by all heads."
             )
-
-        self.convert_to_functional(actor_network, "actor_network", create_target_params=delay_actor)
+        self.convert_to_functional(actor_network, "actor_network", create_target_params=self.delay_actor)
         self._actor_net = tanh_normal_network(actor_network)  # None: sampled through TorchRL's distribution
         actor_params = list(actor_network.parameters()) if separate_losses else None
         self.convert_to_functional(
             sf_network,
             "sf_network",
             None if self._batched_sf else self.num_sf_members,
-            create_target_params=delay_sf,
+            create_target_params=self.delay_sf,
             compare_against=actor_params,
         )
         sf_params = [p for net in _as_list(sf_network) for p in net.parameters()] if separate_losses else []
@@ -280,11 +237,18 @@ class ESRLoss(LossModule):
             qvalue_network,
             "qvalue_network",
             None if self._batched_q else self.num_members,
-            create_target_params=delay_qvalue,
+            create_target_params=self.delay_qvalue,
             compare_against=actor_params + sf_params if separate_losses else None,
         )
-        self.deactivate_vmap = deactivate_vmap
 
+    def _make_temperature(
+        self, alpha_init: float, min_alpha: float | None, max_alpha: float | None, fixed_alpha: bool
+    ) -> None:
+        """``log_alpha``, a parameter (or a buffer with ``fixed_alpha``), and its bounds."""
+        if alpha_init <= 0:
+            raise ValueError(f"alpha_init must be positive, got {alpha_init}.")
+        if max_alpha is not None and min_alpha is not None and max_alpha < min_alpha:
+            raise ValueError(f"max_alpha ({max_alpha}) must be >= min_alpha ({min_alpha}).")
         self.fixed_alpha = fixed_alpha
         self.alpha_init = alpha_init
         log_alpha = torch.tensor(math.log(alpha_init))
@@ -294,20 +258,6 @@ class ESRLoss(LossModule):
             self.register_parameter("log_alpha", torch.nn.Parameter(log_alpha))
         self.min_log_alpha = None if min_alpha is None else math.log(min_alpha)
         self.max_log_alpha = None if max_alpha is None else math.log(max_alpha)
-        self._target_entropy = target_entropy
-        self.target_entropy_scale = target_entropy_scale
-        self._action_spec = action_spec
-
-        if reduction == "none" and scalar_output_mode is None:
-            warnings.warn(
-                "ESRLoss with reduction='none' leaves the scalar diagnostics (alpha, entropy, q_mean, ...) out of "
-                "its output, as SACLoss does. Pass scalar_output_mode='exclude' to silence this warning or "
-                "'non_tensor' to keep them as non-tensor entries.",
-                category=UserWarning,
-                stacklevel=2,
-            )
-            scalar_output_mode = "exclude"
-        self.scalar_output_mode = scalar_output_mode
 
     # ------------------------------------------------------------------ configuration
     @property
@@ -396,39 +346,6 @@ class ESRLoss(LossModule):
                 self.target_qvalue_network_params.data.copy_(self.qvalue_network_params.data)
         return reset
 
-    def _forward_value_estimator_keys(self, **kwargs) -> None:
-        if self._value_estimator is not None:
-            self._value_estimator.set_keys(
-                value=self.tensor_keys.value,
-                reward=self.tensor_keys.reward,
-                done=self.tensor_keys.done,
-                terminated=self.tensor_keys.terminated,
-            )
-        self._set_in_keys()
-
-    def make_value_estimator(self, value_type: ValueEstimators = None, **hyperparams):
-        """TD(0) targets (``gamma`` defaults to 0.99), or a ``ValueEstimatorBase`` instance or class.
-
-        The loss computes the next value and the TD(0) target itself, with the estimator's ``gamma``.
-        """
-        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
-        if value_type is None:
-            return self
-        dispatch_value_estimator(
-            self,
-            value_type,
-            supported=self.SUPPORTED_VALUE_ESTIMATORS,
-            tensor_keys={
-                "value": self.tensor_keys.value,
-                "reward": self.tensor_keys.reward,
-                "done": self.tensor_keys.done,
-                "terminated": self.tensor_keys.terminated,
-            },
-            value_network=None,
-            **hp,
-        )
-        return self
-
     def _set_in_keys(self):
         keys = self.tensor_keys
         state_keys = [
@@ -512,7 +429,7 @@ class ESRLoss(LossModule):
 
     def _q(self, psi: Tensor, tensordict: TensorDictBase, params: TensorDictBase) -> Tensor:
         """Q heads on psi ``[m, *B, d]``: ``[n, *B]`` (own member) or ``[n, m, *B]`` (every member)."""
-        if self.head_inputs == "all":
+        if self.variant.head_inputs == "all":
             psi = psi.unsqueeze(0)  # [1, m, *B, d]: one input shared by the heads
         if self._batched_q:
             return self.qvalue_network.values(psi, params).squeeze(-1)
@@ -557,7 +474,7 @@ class ESRLoss(LossModule):
     def _reduce_members(self, value: Tensor, dims: int) -> Tensor:
         """Combine the ``dims`` leading ensemble dimensions of a per-sample term (``term_reduction``)."""
         flat = value.flatten(0, dims - 1) if dims > 1 else value
-        return flat.sum(0) if self.term_reduction == "sum" else flat.mean(0)
+        return flat.sum(0) if self.variant.term_reduction == "sum" else flat.mean(0)
 
     # ------------------------------------------------------------------ terms
     def _successor_features(
@@ -575,7 +492,7 @@ class ESRLoss(LossModule):
                 psi = self._psi(now[:1], after[:1], self.sf_network_params)  # [m, B, d]
                 next_psi = self._psi(now[1:], after[1:], self.sf_network_params)
             return psi, next_psi, next_psi
-        if self.next_features_for_q == "online":
+        if self.variant.next_features_for_q == "online":
             psi, next_psi = self._psi(now, after, self.sf_network_params).chunk(2, dim=1)
             next_psi = next_psi.detach()  # [m, B, d]
         else:
@@ -602,7 +519,7 @@ class ESRLoss(LossModule):
             not_terminated = self._not_terminated(tensordict).unsqueeze(-1).to(next_psi_bar.dtype)  # [B, 1]
             target_psi = phi + self.value_estimator.gamma * not_terminated * next_psi_bar  # [m, B, d]
         squared = (psi - target_psi).pow(2)  # [m, B, d]
-        loss = squared.sum(-1).sum(0) if self.term_reduction == "sum" else squared.mean(-1).mean(0)  # [B]
+        loss = squared.sum(-1).sum(0) if self.variant.term_reduction == "sum" else squared.mean(-1).mean(0)  # [B]
         sr_error = squared.detach().sum(-1).mean() / psi.shape[-1]
         return (torch.zeros_like(loss) if self.sr_frozen else loss), sr_error
 
@@ -610,7 +527,7 @@ class ESRLoss(LossModule):
         """``y_q = r + gamma (1 - terminated) next_value`` (TD(0)): ``[n, B]`` (own member) or ``[n, m, B]``."""
         with torch.no_grad():
             next_q = self._q(next_psi, tensordict.get("next"), self.target_qvalue_network_params)  # [n, (m,) B]
-            if self.target == "min":
+            if self.variant.target == "min":
                 next_q = next_q.min(0, keepdim=True).values.expand_as(next_q)
             if self.backup_entropy:
                 next_q = next_q - self._alpha * next_log_prob
@@ -635,12 +552,12 @@ class ESRLoss(LossModule):
         psi_pi = self._psi((tensordict,), (action_pi,), self._detached_sf_params)  # [m, B, d]
         q_heads = self._q(psi_pi, tensordict, self._detached_qvalue_params)  # [n, (m,) B]
         q_pi = self._heads_bound(q_heads)  # [(m,) B]
-        if self.head_inputs == "all":
+        if self.variant.head_inputs == "all":
             q_pi = q_pi.mean(0)  # [B]: mean over members of the heads' bound
         loss = self._alpha * log_prob_pi - q_pi
         if self.bc_coef:
             bc = (action_pi - tensordict.get(self.tensor_keys.action)).pow(2)  # [B, A]
-            loss = loss + self.bc_coef * (bc.sum(-1) if self.term_reduction == "sum" else bc.mean(-1))
+            loss = loss + self.bc_coef * (bc.sum(-1) if self.variant.term_reduction == "sum" else bc.mean(-1))
         return loss
 
     def _heads_bound(self, q_heads: Tensor) -> Tensor:
@@ -724,6 +641,22 @@ class ESRLoss(LossModule):
             for name in DIAGNOSTIC_KEYS:
                 td_out.set_non_tensor(name, values[name])
         return td_out
+
+
+def _scalar_output_mode(reduction: str, mode: str | None) -> str | None:
+    """``scalar_output_mode`` checked; ``reduction="none"`` without one: ``"exclude"`` and a warning, as ``SACLoss``."""
+    if mode not in (None, "exclude", "non_tensor"):
+        raise ValueError(f"scalar_output_mode must be one of (None, 'exclude', 'non_tensor'), got {mode!r}.")
+    if reduction == "none" and mode is None:
+        warnings.warn(
+            "ESRLoss with reduction='none' leaves the scalar diagnostics (alpha, entropy, q_mean, ...) out of "
+            "its output, as SACLoss does. Pass scalar_output_mode='exclude' to silence this warning or "
+            "'non_tensor' to keep them as non-tensor entries.",
+            category=UserWarning,
+            stacklevel=3,
+        )
+        return "exclude"
+    return mode
 
 
 def _cat(tensors: Sequence[Tensor]) -> Tensor:

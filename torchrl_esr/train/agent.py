@@ -16,9 +16,10 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.objectives import LossModule
+from torchrl.objectives.utils import TargetNetUpdater
 
 from torchrl_esr.modules import ESRNetworks, make_esr_networks, specs_from_dims
-from torchrl_esr.objectives import ESRLoss, OptimisticESRLoss
+from torchrl_esr.objectives import ESRLoss, ESRVariant, OptimisticESRLoss
 
 
 class Agent(Protocol):
@@ -68,29 +69,35 @@ def adam(parameters: list[nn.Parameter], lr: float) -> torch.optim.Adam:
     return torch.optim.Adam(parameters, lr=lr, fused=bool(parameters))
 
 
-class PolyakTargets:
+class PolyakTargets(TargetNetUpdater):
     """``target <- target + w (source - target)`` for a loss's ``target_*_params``, as one foreach lerp.
 
-    The numbers of ``torchrl.objectives.SoftUpdate(loss, tau=tau)`` (the same weight ``1 - (1 - tau)``,
-    the same lerp), in one call instead of one per parameter. Sources that take no gradient (ESR's
-    frozen psi online) are left out: their targets already equal them. Call :meth:`refresh` after
-    freezing or unfreezing parameters.
+    A :class:`~torchrl.objectives.utils.TargetNetUpdater` with the numbers of
+    ``torchrl.objectives.SoftUpdate(loss, tau=tau)`` (the same weight ``1 - (1 - tau)``, the same lerp),
+    in one call instead of one per parameter. Its constructor tells the loss that its targets have an
+    updater and finds the ``target_*_params``/``*_params`` pairs, as SoftUpdate's does; unlike
+    SoftUpdate's, :meth:`init_` copies no source onto its target, so a loss built at the switch keeps
+    the targets carried over into it (PEX, PROTO). Sources that take no gradient (ESR's frozen psi
+    online) are left out: their targets already equal them. Call :meth:`refresh` after freezing or
+    unfreezing parameters.
     """
 
     def __init__(self, loss: LossModule, tau: float):
-        self.loss = loss
         self.weight = 1 - (1 - tau)  # SoftUpdate's eps = 1 - tau, lerp weight 1 - eps
-        for name in loss._has_update_associated:  # tells the loss its targets have an updater, as SoftUpdate does
-            loss._has_update_associated[name] = True
+        super().__init__(loss)
+
+    def init_(self) -> None:
+        """Pair the targets with their sources (called by the constructor)."""
         self.refresh()
+        self.initialized = True
 
     def refresh(self) -> None:
         """Re-read which targets follow a trainable source."""
         self.targets, self.sources = [], []
-        for name, target_params in self.loss.named_children():
+        for name, target_params in self.loss_module.named_children():
             if not (name.startswith("target_") and name.endswith("_params")):
                 continue
-            source_params = getattr(self.loss, name[len("target_") :])
+            source_params = getattr(self.loss_module, name[len("target_") :])
             for key, source in source_params.items(True, True):
                 if source.requires_grad:
                     self.sources.append(source.data)
@@ -98,6 +105,7 @@ class PolyakTargets:
 
     @torch.no_grad()
     def step(self) -> None:
+        """Move every target towards its source."""
         if self.targets:
             torch._foreach_lerp_(self.targets, self.sources, self.weight)
 
@@ -174,7 +182,7 @@ class ESRAgent(LossAgent):
 
     Args:
         networks: from :func:`~torchrl_esr.modules.make_esr_networks` (its structure sets the
-            loss's ``head_inputs``).
+            loss's ``variant.head_inputs``).
         lr, tau, gamma: Adam's learning rate, the targets' Polyak rate, the discount.
         compile: ``torch.compile`` the loss terms where it pays (``docs/speed.md``): on a CPU the
             fine-tuning update only (compiled, pre-training's is slower there), on CUDA both phases,
@@ -191,7 +199,9 @@ class ESRAgent(LossAgent):
         finetune_sr: keep training psi online, on the new experience, instead of freezing it at the
             switch. The paper fixes psi (Algorithm 2) and names training it online as future work
             (Sec. 7); here it is a diagnostic of what the frozen psi costs (``docs/method.md`` section 2.10).
-        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options; with ``optimism_beta`` > 0 (and
+        **loss_kwargs: :class:`~torchrl_esr.objectives.ESRLoss` options, and the fields of its
+            :class:`~torchrl_esr.objectives.ESRVariant` (``target``, ``next_features_for_q``,
+            ``term_reduction``) given flat; with ``optimism_beta`` > 0 (and
             ``optimism_updates``) the loss is an :class:`~torchrl_esr.objectives.OptimisticESRLoss`, whose actor
             turns optimistic at the switch, and every online update advances beta's schedule.
     """
@@ -214,7 +224,12 @@ class ESRAgent(LossAgent):
         finetune_sr: bool = False,
         **loss_kwargs,
     ):
-        loss_kwargs.setdefault("head_inputs", networks.head_inputs)
+        readings = {
+            key: loss_kwargs.pop(key)
+            for key in ("target", "next_features_for_q", "term_reduction")
+            if key in loss_kwargs
+        }
+        loss_kwargs["variant"] = ESRVariant(head_inputs=networks.head_inputs, **readings)
         optimism = {key: loss_kwargs.pop(key) for key in ("optimism_beta", "optimism_updates") if key in loss_kwargs}
         loss_class = ESRLoss
         if optimism.get("optimism_beta"):  # > 0: the screened optimistic actor (docs/method.md section 2.9)

@@ -5,16 +5,18 @@
     python recipes/archive_runs.py --restore benchmarks/results/reward_gap multirun/my_grid \
         --only algo=esr                                # another grid's points that this one already ran
 
-The first copies each finished run's summary, configs, CSV metrics and plot (no checkpoints)
-to the archive, to be committed; the second puts them back, so the same grid command trains
-only the points that have not finished. ``--only`` restores the runs whose overrides hold all
-of the given ones (and not the archive's multirun.yaml): the target grid skips them when their
-settings equal its own, and refuses them, naming the differences, otherwise.
+The first adds each newly finished run's summary, configs and CSV metrics (no checkpoints) to
+the archive's one packed file, ``runs.tar.xz`` (runs already in it are kept as they are), and
+copies the sweep's multirun.yaml, to be committed; the second unpacks them into a sweep folder,
+so the same grid command trains only the points that have not finished. ``--only`` restores
+the runs whose overrides hold all of the given ones (and not the archive's multirun.yaml): the
+target grid skips them when their settings equal its own, and refuses them, naming the
+differences, otherwise.
 """
 
 import argparse
 
-from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
+from torchrl_esr.report.archive import PackError, archive_finished_runs, restore_finished_runs
 
 
 def main(argv=None) -> None:
@@ -22,7 +24,7 @@ def main(argv=None) -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     parser.add_argument("source", help="the sweep folder (or, with --restore, the archive)")
     parser.add_argument("destination", help="the archive (or, with --restore, the sweep folder)")
-    parser.add_argument("--restore", action="store_true", help="copy an archive back into a sweep folder")
+    parser.add_argument("--restore", action="store_true", help="unpack an archive into a sweep folder")
     parser.add_argument("--only", nargs="+", default=[], metavar="KEY=VALUE",
                         help="with --restore: only the runs whose overrides hold all of these")  # fmt: skip
     args = parser.parse_args(argv)
@@ -33,9 +35,10 @@ def main(argv=None) -> None:
             copied = restore_finished_runs(args.source, args.destination, only=args.only)
         else:
             copied = archive_finished_runs(args.source, args.destination)
-    except FileNotFoundError as err:
+    except (FileNotFoundError, PackError) as err:
         parser.error(str(err))
-    print(f"{len(copied)} finished run(s) copied to {args.destination}" + "".join(f"\n  {p}" for p in copied))
+    done = "unpacked into" if args.restore else "added to the pack of"
+    print(f"{len(copied)} finished run(s) {done} {args.destination}" + "".join(f"\n  {p}" for p in copied))
 
 
 if __name__ == "__main__":

@@ -4,8 +4,9 @@
     python recipes/report.py multirun/reward_gap               # writes multirun/reward_gap/report/
     python recipes/report.py multirun/reward_gap --out results/rg --reps 5000
 
-Reads every run folder under SWEEP_DIR (``summary.json``, ``config.yaml``, ``overrides.yaml``) and the
-sweep's ``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/report``; where that report is
+Reads every run folder under SWEEP_DIR (``summary.json``, ``config.yaml``, ``overrides.yaml``), or the
+runs packed in an archive's ``runs.tar.xz`` (:mod:`torchrl_esr.report.archive`), and the sweep's
+``multirun.yaml``, and writes under ``--out`` (default ``SWEEP_DIR/report``; where that report is
 committed to git, as under ``benchmarks/results/``, ``reports/<name of SWEEP_DIR>/`` instead, saying so:
 ``--out SWEEP_DIR/report`` rewrites the committed one):
 
@@ -26,7 +27,7 @@ grid points by status and about how long the rest will take (:mod:`torchrl_esr.r
     python recipes/report.py multirun/exploration_compare --status
 
 Exit status: 0, or with ``--strict`` 1 when some grid point has not finished.
-See :mod:`torchrl_esr.report.sweep` for what counts as missing, running, stopped and failed.
+See :mod:`torchrl_esr.report.grid` for what counts as missing, running, stopped and failed.
 """
 
 from __future__ import annotations
@@ -41,9 +42,11 @@ import torch
 import yaml
 
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
+from torchrl_esr.report.archive import PackError
+from torchrl_esr.report.grid import MULTIRUN_FILE, UNFINISHED, scan_sweep
 from torchrl_esr.report.selection import select_variant
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
-from torchrl_esr.report.sweep import MULTIRUN_FILE, UNFINISHED, scan_sweep, write_sweep_report
+from torchrl_esr.report.writing import write_sweep_report
 from torchrl_esr.third_party import quiet_console
 
 
@@ -140,7 +143,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.sweep_dir.is_dir():
         print(f"{args.sweep_dir}: no such folder; {_WHAT_TO_PASS}", file=sys.stderr)
         return 2
-    sweep = scan_sweep(args.sweep_dir, skip=out)
+    try:
+        sweep = scan_sweep(args.sweep_dir, skip=out)
+    except PackError as err:
+        print(err, file=sys.stderr)
+        return 2
     if not sweep.records:
         print(
             f"{args.sweep_dir}: no run folders and no multirun.yaml, nothing to report; {_WHAT_TO_PASS}",

@@ -34,7 +34,7 @@ from torchrl_esr.grid_launch import (
     varied_keys,
 )
 from torchrl_esr.report.archive import restore_finished_runs
-from torchrl_esr.report.sweep import scan_sweep
+from torchrl_esr.report.grid import scan_sweep
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.train.config import check_config
 from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences

@@ -1,7 +1,10 @@
-"""Archiving a grid's finished runs and restoring them on another machine."""
+"""Archiving a grid's finished runs in one pack and restoring them on another machine."""
 
 import importlib.util
 import json
+import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -9,7 +12,13 @@ import yaml
 
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.grid_launch import HASH_PREFIX, point_dirname
-from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
+from torchrl_esr.report.archive import (
+    PACK_FILE,
+    PackError,
+    archive_finished_runs,
+    read_pack,
+    restore_finished_runs,
+)
 from torchrl_esr.train.run_dir import RunDirectory
 
 CONFIG = {"env": {"name": "reacher"}, "algo": {"name": "esr"}, "seed": 0, "resume": None}
@@ -27,37 +36,116 @@ def _run(folder, *, finished: bool):
         (folder / "summary.json").write_text(json.dumps({"online": {"evals": [[1000, {"return": 5.0}]]}}))
 
 
-def test_only_finished_runs_and_their_small_files_are_archived_then_restored(tmp_path):
+def _cli():
+    spec = importlib.util.spec_from_file_location(
+        "archive_cli", Path(__file__).parents[2] / "recipes" / "archive_runs.py"
+    )
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def _packed(sweep, archive):
+    """``archive`` holding ``sweep``'s finished runs, packed."""
+    archive_finished_runs(sweep, archive)
+    return archive
+
+
+def test_only_finished_runs_and_their_small_files_are_packed_then_restored(tmp_path):
     sweep = tmp_path / "multirun" / "grid"
     _run(sweep / "algo=esr,seed=0", finished=True)
     _run(sweep / "algo=esr,seed=1", finished=False)
     (sweep / "multirun.yaml").write_text("hydra: {}\n")
     archive = tmp_path / "results" / "grid"
 
-    assert archive_finished_runs(sweep, archive) == [archive / "algo=esr,seed=0"]
-    kept = sorted(p.relative_to(archive).as_posix() for p in archive.rglob("*") if p.is_file())
-    assert kept == [
-        "algo=esr,seed=0/config.yaml",
-        "algo=esr,seed=0/logs/metrics/scalars/online_eval_return.csv",
-        "algo=esr,seed=0/overrides.yaml",
-        "algo=esr,seed=0/summary.json",
-        "multirun.yaml",
-    ]
-    assert archive_finished_runs(sweep, archive) == []  # already there: nothing copied or overwritten
+    assert archive_finished_runs(sweep, archive) == ["algo=esr,seed=0"]
+    assert sorted(p.name for p in archive.iterdir()) == ["multirun.yaml", PACK_FILE]  # one packed file
+    packed = read_pack(archive / PACK_FILE)
+    assert {run: sorted(files) for run, files in packed.items()} == {
+        "algo=esr,seed=0": [
+            "config.yaml",
+            "logs/metrics/scalars/online_eval_return.csv",
+            "overrides.yaml",
+            "summary.json",
+        ]
+    }
+    assert packed["algo=esr,seed=0"]["config.yaml"] == (sweep / "algo=esr,seed=0" / "config.yaml").read_bytes()
+    before = (archive / PACK_FILE).read_bytes()
+    assert archive_finished_runs(sweep, archive) == []  # already there: nothing added or overwritten
+    assert (archive / PACK_FILE).read_bytes() == before
 
     machine_b = tmp_path / "elsewhere" / "multirun" / "grid"
     assert restore_finished_runs(archive, machine_b) == [machine_b / "algo=esr,seed=0"]
+    assert (machine_b / "multirun.yaml").read_text() == "hydra: {}\n"
+    assert not (machine_b / "algo=esr,seed=1").exists()  # not finished: not packed, not restored
     with RunDirectory.open(machine_b / "algo=esr,seed=0", CONFIG, resume=None, in_grid=True) as run:
         assert run.finished  # the grid skips it
+    assert restore_finished_runs(archive, machine_b) == []  # restoring again changes nothing
+
+
+def test_packing_is_deterministic_and_a_run_added_leaves_the_others_bytes_as_they_were(tmp_path):
+    sweep = tmp_path / "sweep"
+    for seed in (0, 2):
+        _run(sweep / f"algo=esr,seed={seed}", finished=True)
+    first = _packed(sweep, tmp_path / "first") / PACK_FILE
+    for path in sweep.rglob("*"):
+        os.utime(path, (1e9, 1e9))  # other times, the same contents
+    again = _packed(sweep, tmp_path / "again") / PACK_FILE
+    assert again.read_bytes() == first.read_bytes()
+
+    _run(sweep / "algo=esr,seed=1", finished=True)  # finishes later, sorts between the two
+    assert archive_finished_runs(sweep, tmp_path / "first") == ["algo=esr,seed=1"]
+    old, new = again.read_bytes(), first.read_bytes()
+    kept = len(os.path.commonprefix([old, new])) + len(os.path.commonprefix([old[::-1], new[::-1]]))
+    assert len(new) > len(old) and kept >= len(old)  # the new run's stream inserted, nothing else changed
+    if shutil.which("tar"):  # a standard .tar.xz
+        listed = subprocess.run(["tar", "-tJf", str(first)], capture_output=True, text=True, check=True).stdout
+        assert sorted(listed.split()) == sorted(
+            f"{run}/{name}" for run, files in read_pack(first).items() for name in files
+        )
+
+
+def test_a_run_already_packed_is_never_overwritten(tmp_path):
+    sweep, archive = tmp_path / "sweep", tmp_path / "archive"
+    _run(sweep / "algo=esr,seed=0", finished=True)
+    _packed(sweep, archive)
+    (sweep / "algo=esr,seed=0" / "summary.json").write_text("{}")
+    assert archive_finished_runs(sweep, archive) == []
+    summary = read_pack(archive / PACK_FILE)["algo=esr,seed=0"]["summary.json"]
+    assert json.loads(summary) == {"online": {"evals": [[1000, {"return": 5.0}]]}}
 
 
 def test_restore_keeps_a_run_the_sweep_already_holds(tmp_path):
-    archive, sweep = tmp_path / "archive", tmp_path / "sweep"
-    _run(archive / "algo=esr,seed=0", finished=True)
+    finished, sweep = tmp_path / "finished", tmp_path / "sweep"
+    _run(finished / "algo=esr,seed=0", finished=True)
+    archive = _packed(finished, tmp_path / "archive")
     _run(sweep / "algo=esr,seed=0", finished=False)  # resumed here, not yet finished
     assert restore_finished_runs(archive, sweep) == []
     assert not (sweep / "algo=esr,seed=0" / "summary.json").exists()
     assert (sweep / "algo=esr,seed=0" / "pretrained.pt").exists()
+
+
+def test_a_missing_or_damaged_pack_is_named_with_the_fix(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    _run(sweep / "algo=esr,seed=0", finished=True)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match=f"No archive at .*empty .no {PACK_FILE} there.*archive_finished_runs"):
+        restore_finished_runs(tmp_path / "empty", tmp_path / "restored")
+    archive = _packed(sweep, tmp_path / "archive")
+    pack = archive / PACK_FILE
+    pack.write_bytes(pack.read_bytes()[:-100])  # cut short
+    with pytest.raises(
+        PackError, match=rf"{pack} is damaged .*git checkout -- {pack}.*remove it and pack the sweep again"
+    ):
+        restore_finished_runs(archive, tmp_path / "restored")
+    with pytest.raises(PackError, match="is damaged"):
+        archive_finished_runs(sweep, archive)  # not rewritten over a pack it cannot read
+    with pytest.raises(SystemExit) as stop:
+        _cli().main(["--restore", str(archive), str(tmp_path / "restored")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "is damaged" in err
+    assert not (tmp_path / "restored").exists()  # nothing created
 
 
 def test_a_missing_sweep_folder_is_named(tmp_path):
@@ -66,11 +154,7 @@ def test_a_missing_sweep_folder_is_named(tmp_path):
 
 
 def test_the_command_line_names_a_missing_folder_without_a_traceback(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location(
-        "archive_cli", Path(__file__).parents[2] / "recipes" / "archive_runs.py"
-    )
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = _cli()
     for argv in ([str(tmp_path / "nope"), str(tmp_path / "archive")], ["--restore", str(tmp_path / "nope"), "x"]):
         with pytest.raises(SystemExit) as stop:
             script.main(argv)
@@ -80,11 +164,12 @@ def test_the_command_line_names_a_missing_folder_without_a_traceback(tmp_path, c
 
 
 def test_a_filtered_restore_seeds_another_grid_with_the_points_it_shares(tmp_path):
-    archive, other_grid = tmp_path / "results" / "screen", tmp_path / "multirun" / "compare"
+    screen, other_grid = tmp_path / "multirun" / "screen", tmp_path / "multirun" / "compare"
     for algo in ("esr", "esr_alpha_reset"):
-        _run(archive / f"algo={algo},seed=0", finished=True)
-        (archive / f"algo={algo},seed=0" / "overrides.yaml").write_text(yaml.safe_dump([f"algo={algo}", "seed=0"]))
-    (archive / "multirun.yaml").write_text("hydra: {}\n")
+        _run(screen / f"algo={algo},seed=0", finished=True)
+        (screen / f"algo={algo},seed=0" / "overrides.yaml").write_text(yaml.safe_dump([f"algo={algo}", "seed=0"]))
+    (screen / "multirun.yaml").write_text("hydra: {}\n")
+    archive = _packed(screen, tmp_path / "results" / "screen")
 
     assert restore_finished_runs(archive, other_grid, only=["algo=esr"]) == [other_grid / "algo=esr,seed=0"]
     assert sorted(p.name for p in other_grid.iterdir()) == ["algo=esr,seed=0"]  # no multirun.yaml of another grid
@@ -103,5 +188,5 @@ def test_folders_of_any_name_are_archived_and_restored_under_their_names(tmp_pat
     for name in names:
         _run(sweep / name, finished=True)
     assert HASH_PREFIX in names[0]
-    assert {path.name for path in archive_finished_runs(sweep, archive)} == set(names)
+    assert set(archive_finished_runs(sweep, archive)) == set(names)
     assert {path.name for path in restore_finished_runs(archive, restored)} == set(names)

@@ -1,7 +1,7 @@
 import pytest
 
 from torchrl_esr.report.selection import select_variant
-from torchrl_esr.report.sweep import ALL_SHARED
+from torchrl_esr.report.statistics import ALL_SHARED
 
 
 def report(areas, p_area, p_final, *, unfinished=()):

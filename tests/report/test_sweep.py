@@ -14,19 +14,15 @@ import numpy as np
 import pytest
 import yaml
 
-import torchrl_esr.report.sweep as sweep_module
+import torchrl_esr.report.grid as grid_module
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
 from torchrl_esr.grid_launch import HASH_PREFIX
+from torchrl_esr.report.archive import PACK_FILE, archive_finished_runs
+from torchrl_esr.report.grid import expected_points, read_run, scan_sweep
+from torchrl_esr.report.statistics import ALL_SHARED, pairwise_improvement
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
-from torchrl_esr.report.sweep import (
-    ALL_SHARED,
-    expected_points,
-    pairwise_improvement,
-    read_run,
-    scan_sweep,
-    write_sweep_report,
-)
+from torchrl_esr.report.writing import write_sweep_report
 from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.train.loop import Progress
 from torchrl_esr.train.run_dir import RunDirectory
@@ -217,6 +213,18 @@ def test_swept_keys_beyond_the_four_become_variants_of_the_method(tmp_path):
     assert sum(r.status == "missing" for r in scan_sweep(sweep).records) == 3
 
 
+def test_the_expected_points_are_the_jobs_hydras_sweeper_makes(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    params = {"algo": "choice(esr,sac)", "seed": "range(0,3)", "env": "reacher,reacher_tl_tr"}
+    write_multirun(sweep, ["seed=5", "+network.num_members=range(2,6,2)"], params=params)
+    points, variant_keys = expected_points(sweep / "multirun.yaml")
+    assert variant_keys == ["network.num_members"]  # '+' adds the key; seed=5 on the command line is not swept
+    assert len(points) == 2 * 2 * 2 and {p.seed for p in points} == {5}  # the task's seed=5 wins over the params
+    assert {p.method for p in points} == {f"{a}[network.num_members={n}]" for a in ("esr", "sac") for n in (2, 4)}
+    assert {p.env for p in points} == {"reacher", "reacher_tl_tr"} and {p.level for p in points} == {LEVEL}
+
+
 def test_command_line_writes_the_report_into_the_sweep(sweep_dir, capsys):
     spec = importlib.util.spec_from_file_location("report_cli", Path(__file__).parents[2] / "recipes" / "report.py")
     cli = importlib.util.module_from_spec(spec)
@@ -234,6 +242,39 @@ def test_command_line_writes_the_report_into_the_sweep(sweep_dir, capsys):
     assert data["unreadable"] == [] and data["counts"]["finished"] == 5
     out, err = capsys.readouterr()
     assert "1 missing" in out and "--select-against td3: not a method" in err and "esr, sac" in err
+
+
+def _without_paths(data: dict) -> dict:
+    """``report.json`` without where its runs lie."""
+    points = [{k: v for k, v in point.items() if k != "path"} for point in data["points"]]
+    runs = [{k: v for k, v in run.items() if k != "path"} for run in data["runs"]]
+    return {**data, "sweep": None, "points": points, "runs": runs}
+
+
+def test_the_report_of_an_archive_read_from_its_pack_equals_the_report_of_the_sweep(tmp_path):
+    sweep = tmp_path / "multirun" / "grid"
+    sweep.mkdir(parents=True)
+    write_multirun(sweep, ["env=reacher", "algo=esr,sac", "seed=range(0,2)"])
+    for seed in range(2):
+        write_job(sweep, "esr", seed, result=summary("esr", seed, ESR_OFFLINE[seed], ESR_CURVES[seed]))
+    write_job(sweep, "sac", 0, result=summary("sac", 0, None, SAC_CURVE))
+    write_job(sweep, "sac", 1)  # not finished: not packed, missing from the archive
+    archive = tmp_path / "results" / "grid"
+    archive_finished_runs(sweep, archive)
+    assert sorted(p.name for p in archive.iterdir()) == ["multirun.yaml", PACK_FILE]
+
+    archived = scan_sweep(archive)
+    assert {r.point.seed: r.path for r in archived.by_status("finished") if r.point.algo == "esr"} == {
+        seed: archive / PACK_FILE / f"algo=esr,env=reacher,seed={seed}" for seed in range(2)
+    }
+    assert statuses(archived) == {**statuses(scan_sweep(sweep)), ("sac", 1): "missing"}
+    _, from_sweep = write_sweep_report(scan_sweep(sweep), tmp_path / "a", reps=REPS)
+    _, from_pack = write_sweep_report(archived, tmp_path / "b", reps=REPS)
+    from_sweep["counts"].update(stopped=0, missing=1)  # sac 1 is stopped in the sweep, not archived
+    sac_1 = next(p for p in from_sweep["points"] if p["algo"] == "sac" and p["seed"] == 1)
+    sac_1.update(status="missing", note=None)
+    assert _without_paths(from_pack) == _without_paths(from_sweep)
+    assert from_pack["final"]["algos"]["esr"] and from_pack["runs"]
 
 
 def test_a_run_fine_tuned_from_a_shared_pretraining_is_marked_in_the_per_run_table(sweep_dir, tmp_path):
@@ -304,10 +345,10 @@ def test_a_run_without_a_dataset_is_reported_at_level_none(tmp_path):
     job_config["dataset"]["kind"] = "none"
     (job / "config.yaml").write_text(yaml.safe_dump(job_config))
     expected, _ = expected_points(sweep / "multirun.yaml")
-    assert {p.level for p in expected} == {sweep_module.NO_DATASET}
+    assert {p.level for p in expected} == {grid_module.NO_DATASET}
     result = scan_sweep(sweep)
     assert statuses(result) == {("sac", 0): "finished", ("sac", 1): "missing"}  # the run found is an expected point
-    assert NO_DATASET == sweep_module.NO_DATASET  # the kind the data package gives dataset=none
+    assert NO_DATASET == grid_module.NO_DATASET  # the kind the data package gives dataset=none
 
 
 @pytest.mark.parametrize("runs_x, runs_y, tasks", [(1, 1, 1), (5, 5, 1), (3, 7, 4), (6, 2, 5)])

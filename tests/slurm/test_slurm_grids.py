@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from torchrl_esr.grid_launch import LOST, LostJobWatcher
-from torchrl_esr.report.sweep import read_run
+from torchrl_esr.report.grid import read_run
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 
 pytestmark = pytest.mark.slurm

@@ -1,5 +1,11 @@
 """Reports of runs: read logged scalars, plot learning curves, aggregate seeds, tabulate scores.
 
+A sweep's report is three modules, one job each: :mod:`~torchrl_esr.report.grid` (the expected
+points, from Hydra's own sweeper, and each run's status), :mod:`~torchrl_esr.report.statistics`
+(score rows, probabilities of improvement, aligned curves) and :mod:`~torchrl_esr.report.writing`
+(``report.md``, ``report.json``, the PNG curves); :mod:`~torchrl_esr.report.archive` packs a grid's
+finished runs into one file and unpacks them.
+
 The names below load on first use (:mod:`torchrl_esr._lazy`): matplotlib and the bootstrap
 only when a report is made.
 """

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from torchrl_esr.report.sweep import ALL_SHARED
+from torchrl_esr.report.statistics import ALL_SHARED
 
 __all__ = ["Candidate", "Selection", "select_variant"]
 

@@ -20,7 +20,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from torchrl_esr.report.sweep import STATUSES, UNFINISHED, Sweep
+from torchrl_esr.report.grid import STATUSES, UNFINISHED, Sweep
 
 __all__ = ["MethodProgress", "format_progress", "grid_progress", "launcher_jobs"]
 

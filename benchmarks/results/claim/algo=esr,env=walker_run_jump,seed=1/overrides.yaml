@@ -1,5 +1,0 @@
-- seed=1
-- algo=esr
-- env=walker_run_jump
-- experiment=claim
-- threads=1

@@ -1,5 +1,0 @@
-- seed=4
-- algo=esr_plus
-- env=walker_run_jump
-- experiment=claim
-- threads=1

@@ -1,5 +1,0 @@
-- seed=0
-- algo=iql
-- env=walker_run_jump
-- experiment=claim
-- threads=1

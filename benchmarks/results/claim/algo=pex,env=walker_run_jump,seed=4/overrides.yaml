@@ -1,5 +1,0 @@
-- seed=4
-- algo=pex
-- env=walker_run_jump
-- experiment=claim
-- threads=1

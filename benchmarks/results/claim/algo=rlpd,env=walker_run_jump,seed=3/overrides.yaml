@@ -1,5 +1,0 @@
-- seed=3
-- algo=rlpd
-- env=walker_run_jump
-- experiment=claim
-- threads=1

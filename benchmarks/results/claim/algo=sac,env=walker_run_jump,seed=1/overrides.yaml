@@ -1,5 +1,0 @@
-- seed=1
-- algo=sac
-- env=walker_run_jump
-- experiment=claim
-- threads=1

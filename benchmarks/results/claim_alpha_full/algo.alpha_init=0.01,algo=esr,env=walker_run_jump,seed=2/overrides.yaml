@@ -1,8 +1,0 @@
-- seed=2
-- algo=esr
-- env=walker_run_jump
-- experiment=claim
-- threads=1
-- algo.alpha_init=0.01
-- experiment_name=claim_alpha_full
-- shared_pretraining=/work/grid/multirun/claim_alpha/.pretrained

@@ -1,4 +1,0 @@
-- env=jaco_tl_bl
-- algo=sac
-- seed=0
-- experiment=claim_pilot

@@ -1,4 +1,0 @@
-- env=quadruped
-- algo=sac
-- seed=0
-- experiment=claim_pilot

@@ -1,4 +1,0 @@
-- env=walker_run_jump
-- algo=sac
-- seed=0
-- experiment=claim_pilot

@@ -1,4 +1,0 @@
-- env=walker_walk_flip
-- algo=sac
-- seed=0
-- experiment=claim_pilot

@@ -1,5 +1,0 @@
-- seed=4
-- algo=esr_sr_online
-- env=walker_run_jump
-- experiment=claim_sr_online
-- threads=1

@@ -1,4 +1,0 @@
-- seed=3
-- algo=esr
-- env=reacher
-- experiment=exploration_compare

@@ -1,5 +1,0 @@
-- seed=4
-- algo=esr
-- env=reacher
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=7
-- algo=esr
-- env=reacher
-- experiment=exploration_compare
-- threads=1

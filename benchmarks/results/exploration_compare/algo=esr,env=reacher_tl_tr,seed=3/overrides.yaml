@@ -1,4 +1,0 @@
-- seed=3
-- algo=esr
-- env=reacher_tl_tr
-- experiment=exploration_compare

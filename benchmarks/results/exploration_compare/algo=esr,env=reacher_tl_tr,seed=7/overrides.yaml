@@ -1,5 +1,0 @@
-- seed=7
-- algo=esr
-- env=reacher_tl_tr
-- experiment=exploration_compare
-- threads=1

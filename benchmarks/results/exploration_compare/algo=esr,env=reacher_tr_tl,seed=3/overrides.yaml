@@ -1,4 +1,0 @@
-- seed=3
-- algo=esr
-- env=reacher_tr_tl
-- experiment=exploration_compare

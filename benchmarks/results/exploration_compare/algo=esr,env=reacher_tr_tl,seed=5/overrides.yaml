@@ -1,5 +1,0 @@
-- seed=5
-- algo=esr
-- env=reacher_tr_tl
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=3
-- algo=esr_author
-- env=reacher
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=3
-- algo=esr_author
-- env=reacher_bl_br
-- experiment=exploration_compare
-- threads=1

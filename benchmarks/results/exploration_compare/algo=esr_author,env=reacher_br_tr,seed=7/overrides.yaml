@@ -1,5 +1,0 @@
-- seed=7
-- algo=esr_author
-- env=reacher_br_tr
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=3
-- algo=esr_author
-- env=reacher_tl_tr
-- experiment=exploration_compare
-- threads=1

@@ -1,4 +1,0 @@
-- seed=3
-- algo=esr_plus
-- env=reacher
-- experiment=exploration_compare

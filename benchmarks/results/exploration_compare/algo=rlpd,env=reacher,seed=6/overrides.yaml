@@ -1,5 +1,0 @@
-- seed=6
-- algo=rlpd
-- env=reacher
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=6
-- algo=rlpd
-- env=reacher_bl_br
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=7
-- algo=rlpd
-- env=reacher_bl_br
-- experiment=exploration_compare
-- threads=1

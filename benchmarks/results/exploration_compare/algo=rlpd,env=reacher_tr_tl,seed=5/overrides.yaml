@@ -1,5 +1,0 @@
-- seed=5
-- algo=rlpd
-- env=reacher_tr_tl
-- experiment=exploration_compare
-- threads=1

@@ -1,5 +1,0 @@
-- seed=5
-- algo=sac
-- env=reacher
-- experiment=exploration_compare
-- threads=1

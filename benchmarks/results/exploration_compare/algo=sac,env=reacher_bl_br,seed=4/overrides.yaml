@@ -1,5 +1,0 @@
-- seed=4
-- algo=sac
-- env=reacher_bl_br
-- experiment=exploration_compare
-- threads=1

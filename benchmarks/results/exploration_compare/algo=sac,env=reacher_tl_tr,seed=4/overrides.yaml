@@ -1,5 +1,0 @@
-- seed=4
-- algo=sac
-- env=reacher_tl_tr
-- experiment=exploration_compare
-- threads=1

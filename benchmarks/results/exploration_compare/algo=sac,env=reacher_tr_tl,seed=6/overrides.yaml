@@ -1,5 +1,0 @@
-- seed=6
-- algo=sac
-- env=reacher_tr_tl
-- experiment=exploration_compare
-- threads=1

@@ -1,4 +1,0 @@
-- algo=esr
-- env=reacher
-- seed=0
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=1
-- algo=esr
-- env=reacher
-- experiment=exploration_screen

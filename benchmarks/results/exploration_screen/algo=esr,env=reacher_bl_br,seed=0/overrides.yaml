@@ -1,4 +1,0 @@
-- algo=esr
-- env=reacher_bl_br
-- seed=0
-- experiment=exploration_screen

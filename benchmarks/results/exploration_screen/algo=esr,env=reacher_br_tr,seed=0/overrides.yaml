@@ -1,4 +1,0 @@
-- algo=esr
-- env=reacher_br_tr
-- seed=0
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=2
-- algo=esr
-- env=reacher_br_tr
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- algo=esr
-- env=reacher_tl_tr
-- seed=0
-- experiment=exploration_screen

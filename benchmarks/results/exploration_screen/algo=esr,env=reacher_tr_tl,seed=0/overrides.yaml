@@ -1,4 +1,0 @@
-- algo=esr
-- env=reacher_tr_tl
-- seed=0
-- experiment=exploration_screen

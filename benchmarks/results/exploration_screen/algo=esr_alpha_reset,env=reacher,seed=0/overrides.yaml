@@ -1,4 +1,0 @@
-- algo=esr_alpha_reset
-- env=reacher
-- seed=0
-- experiment=exploration_screen

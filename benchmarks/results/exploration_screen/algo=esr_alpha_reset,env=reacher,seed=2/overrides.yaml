@@ -1,4 +1,0 @@
-- seed=2
-- algo=esr_alpha_reset
-- env=reacher
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=1
-- algo=esr_alpha_reset
-- env=reacher_br_tr
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=1
-- algo=esr_alpha_reset
-- env=reacher_tr_tl
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=1
-- algo=esr_optimistic
-- env=reacher_bl_br
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_optimistic
-- env=reacher_br_tr
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_optimistic
-- env=reacher_tl_tr
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_optimistic
-- env=reacher_tr_tl
-- experiment=exploration_screen

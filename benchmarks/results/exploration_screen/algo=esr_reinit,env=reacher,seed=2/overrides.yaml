@@ -1,4 +1,0 @@
-- seed=2
-- algo=esr_reinit
-- env=reacher
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_reinit
-- env=reacher_bl_br
-- experiment=exploration_screen

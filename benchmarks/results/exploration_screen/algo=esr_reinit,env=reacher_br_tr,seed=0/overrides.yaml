@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_reinit
-- env=reacher_br_tr
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=1
-- algo=esr_reinit
-- env=reacher_tl_tr
-- experiment=exploration_screen

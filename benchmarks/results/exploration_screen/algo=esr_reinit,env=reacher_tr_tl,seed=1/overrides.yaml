@@ -1,4 +1,0 @@
-- seed=1
-- algo=esr_reinit
-- env=reacher_tr_tl
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_relabeled
-- env=reacher_bl_br
-- experiment=exploration_screen

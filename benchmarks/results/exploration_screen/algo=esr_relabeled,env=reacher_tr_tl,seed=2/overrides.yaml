@@ -1,4 +1,0 @@
-- seed=2
-- algo=esr_relabeled
-- env=reacher_tr_tl
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- seed=0
-- algo=esr_relabeled_explore
-- env=reacher
-- experiment=exploration_screen

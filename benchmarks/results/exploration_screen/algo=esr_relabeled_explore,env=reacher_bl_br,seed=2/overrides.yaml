@@ -1,4 +1,0 @@
-- seed=2
-- algo=esr_relabeled_explore
-- env=reacher_bl_br
-- experiment=exploration_screen

@@ -1,4 +1,0 @@
-- env=reacher_tl_tr
-- algo=esr_relabeled_explore
-- seed=0
-- experiment=exploration_screen

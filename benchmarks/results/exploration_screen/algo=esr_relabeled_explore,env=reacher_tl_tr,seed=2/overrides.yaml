@@ -1,4 +1,0 @@
-- seed=2
-- algo=esr_relabeled_explore
-- env=reacher_tl_tr
-- experiment=exploration_screen

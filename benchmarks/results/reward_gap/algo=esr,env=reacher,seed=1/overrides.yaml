@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr
-- seed=1
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr
-- seed=2
-- experiment=reward_gap

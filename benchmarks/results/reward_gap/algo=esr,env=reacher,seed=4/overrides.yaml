@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr
-- seed=4
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr_author
-- seed=0
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr_vanilla
-- seed=1
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=esr_vanilla
-- seed=4
-- experiment=reward_gap

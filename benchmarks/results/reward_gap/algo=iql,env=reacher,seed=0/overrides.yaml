@@ -1,4 +1,0 @@
-- env=reacher
-- algo=iql
-- seed=0
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=iql
-- seed=2
-- experiment=reward_gap

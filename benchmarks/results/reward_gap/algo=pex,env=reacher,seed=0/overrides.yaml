@@ -1,4 +1,0 @@
-- env=reacher
-- algo=pex
-- seed=0
-- experiment=reward_gap

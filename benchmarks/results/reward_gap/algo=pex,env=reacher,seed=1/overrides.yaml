@@ -1,4 +1,0 @@
-- env=reacher
-- algo=pex
-- seed=1
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=pex
-- seed=2
-- experiment=reward_gap

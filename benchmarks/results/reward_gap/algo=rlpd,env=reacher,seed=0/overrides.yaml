@@ -1,4 +1,0 @@
-- env=reacher
-- algo=rlpd
-- seed=0
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=rlpd
-- seed=1
-- experiment=reward_gap

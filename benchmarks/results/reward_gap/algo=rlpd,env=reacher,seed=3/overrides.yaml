@@ -1,4 +1,0 @@
-- env=reacher
-- algo=rlpd
-- seed=3
-- experiment=reward_gap

@@ -1,4 +1,0 @@
-- env=reacher
-- algo=sac
-- seed=0
-- experiment=reward_gap

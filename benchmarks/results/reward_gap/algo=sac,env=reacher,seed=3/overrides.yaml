@@ -1,4 +1,0 @@
-- env=reacher
-- algo=sac
-- seed=3
-- experiment=reward_gap

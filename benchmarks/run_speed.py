@@ -27,6 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from torchrl_esr.runs.layout import RunLayout
+
 ROOT = Path(__file__).resolve().parents[1]
 DATASET = ROOT / "benchmarks" / "datasets" / "esr-small"
 PAIR_DATASET = "reacher-top_left"
@@ -52,7 +54,7 @@ def timed_run(tree: Path, command: list[str], run_dir: Path) -> dict:
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode:
         raise RuntimeError(f"the run in {tree} failed ({done.returncode}):\n{done.stderr[-3000:]}")
-    summary = json.loads((run_dir / "summary.json").read_text())
+    summary = json.loads(RunLayout(run_dir).summary_file.read_text())
     return {
         "cpu_seconds": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
         "wall_seconds": wall,

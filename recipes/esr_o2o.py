@@ -48,8 +48,8 @@ def main(cfg: DictConfig) -> None:
             offline_dataset,
         )
         from torchrl_esr.train.config import check_learner
+        from torchrl_esr.train.pretraining_identity import shared_pretraining
         from torchrl_esr.train.seeding import seed_everything, set_threads
-        from torchrl_esr.train.shared_pretraining import SharedPretraining
         from torchrl_esr.train.summary import run_summary
 
         set_threads(run.threads)
@@ -80,7 +80,7 @@ def main(cfg: DictConfig) -> None:
         trainer = OfflineToOnline(
             agent, buffers, envs.make_online_env, envs.evaluate_offline, envs.evaluate_online,
             Schedule.from_config(config, pair), run.path, cfg.seed, pretrained.save, pretrained.load,
-            logger=logger, show_progress=cfg.progress, shared=SharedPretraining.for_run(config, run.threads),
+            logger=logger, show_progress=cfg.progress, shared=shared_pretraining(config, run.threads),
             process_started=started,
         )  # fmt: skip
         progress = trainer.run(resume=run.resuming, pretrained=cfg.pretrained, stop=stop)

@@ -29,7 +29,6 @@ The module does not import torch: the launching process and each job import it c
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import os
 import subprocess
@@ -40,6 +39,8 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, read_write
 from submitit.slurm.slurm import SlurmInfoWatcher, SlurmJob
+
+from torchrl_esr.runs.seal import sha256
 
 __all__ = [
     "HASH_PREFIX",
@@ -125,7 +126,7 @@ def point_dirname(
     name = item_sep.join(items) or "no_overrides"
     if len(name.encode()) <= NAME_MAX:
         return name
-    digest = HASH_PREFIX + hashlib.sha256(name.encode()).hexdigest()[:16]
+    digest = HASH_PREFIX + sha256(name.encode())[:16]
     kept: list[str] = []
     for item in items:
         if len(item_sep.join([*kept, item, digest]).encode()) > NAME_MAX:

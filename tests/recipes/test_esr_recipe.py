@@ -18,10 +18,10 @@ from torchrl_esr.data import DatasetError, write_dataset
 from torchrl_esr.data.collect import TD3Settings, random_transitions
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.report import read_scalars
+from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.runs.pretrained import read_pretrained
 from torchrl_esr.train.builders import offline_dataset
-from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.train.config import check_config
-from torchrl_esr.train.pretrained import read_pretrained
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = str(REPO / "recipes" / "config")

@@ -35,10 +35,10 @@ from torchrl_esr.grid_launch import (
 )
 from torchrl_esr.report.archive import restore_finished_runs
 from torchrl_esr.report.sweep import scan_sweep
-from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.runs.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 from torchrl_esr.train.config import check_config
-from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
-from torchrl_esr.train.shared_pretraining import pretraining_key
+from torchrl_esr.train.pretraining_identity import pretraining_key
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"

@@ -10,7 +10,7 @@ import yaml
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.grid_launch import HASH_PREFIX, point_dirname
 from torchrl_esr.report.archive import archive_finished_runs, restore_finished_runs
-from torchrl_esr.train.run_dir import RunDirectory
+from torchrl_esr.runs.run_dir import RunDirectory
 
 CONFIG = {"env": {"name": "reacher"}, "algo": {"name": "esr"}, "seed": 0, "resume": None}
 

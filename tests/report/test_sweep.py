@@ -28,8 +28,8 @@ from torchrl_esr.report.sweep import (
     write_sweep_report,
 )
 from torchrl_esr.runs.layout import RunLayout
+from torchrl_esr.runs.run_dir import RunDirectory
 from torchrl_esr.train.loop import Progress
-from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.summary import run_summary
 
 REPS = 200

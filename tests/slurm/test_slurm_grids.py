@@ -23,7 +23,7 @@ import pytest
 
 from torchrl_esr.grid_launch import LOST, LostJobWatcher
 from torchrl_esr.report.sweep import read_run
-from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 
 pytestmark = pytest.mark.slurm
 

@@ -10,8 +10,8 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from torchrl_esr.envs import get_task_pair
+from torchrl_esr.runs.run_dir import config_differences
 from torchrl_esr.train import Schedule, schema
-from torchrl_esr.train.run_dir import config_differences
 from torchrl_esr.train.schema import (
     AWACConfig,
     CQLConfig,

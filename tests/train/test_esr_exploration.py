@@ -9,8 +9,8 @@ from train_fakes import random_batch
 
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss, OptimisticESRLoss
+from torchrl_esr.runs.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from torchrl_esr.train.agent import ESRAgent
-from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 
 OBS, ACT, HEADS = 3, 2, 3
 

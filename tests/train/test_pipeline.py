@@ -11,7 +11,7 @@ from torch import nn
 from torchrl.envs import GymEnv, RewardSum, TransformedEnv
 
 from torchrl_esr.data import make_online_buffer
-from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
+from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.train.loop import Progress, finetune, pretrain
 from torchrl_esr.train.pipeline import Buffers, OfflineToOnline, Schedule
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest

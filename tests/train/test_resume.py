@@ -8,8 +8,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from torchrl_esr.errors import ConfigError
+from torchrl_esr.runs.run_dir import RunDirectory
 from torchrl_esr.train.run import _resumed_config
-from torchrl_esr.train.run_dir import RunDirectory
 
 CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "recipes" / "config")
 

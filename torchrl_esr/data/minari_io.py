@@ -18,7 +18,6 @@ memmap, after filling ``td_data``), see ``tests/data/test_minari_io.py``.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import itertools
 import json
 import os
@@ -37,6 +36,7 @@ from tensordict import TensorDict
 
 from torchrl_esr.data.errors import COLLECT_COMMAND, DatasetError
 from torchrl_esr.data.ted import episode_starts, make_transitions
+from torchrl_esr.runs.seal import atomic_write, sha256
 
 __all__ = [
     "is_minari_dir",
@@ -188,18 +188,10 @@ def _describe(dataset_id: str, metadata: dict, env_spec, eval_env_spec, requirem
     return "\n\n".join(lines)
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _checksums(dataset_dir: Path) -> dict[str, str]:
     """SHA-256 of every file under ``data/`` but the metadata, keyed by path relative to ``dataset_dir``."""
     return {
-        f.relative_to(dataset_dir).as_posix(): _sha256(f)
+        f.relative_to(dataset_dir).as_posix(): sha256(f)
         for f in sorted((dataset_dir / "data").rglob("*"))
         if f.is_file() and f.name != _META_FILE.name
     }
@@ -209,9 +201,7 @@ def _write_namespace(root: Path, namespace: str, metadata: dict) -> None:
     """Write Minari's namespace metadata of ``namespace`` under ``root`` (replacing the file in one step)."""
     target = root / namespace / _NAMESPACE_FILE
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{_NAMESPACE_FILE}.{uuid.uuid4().hex}")
-    tmp.write_text(json.dumps(_jsonable(metadata)))
-    tmp.replace(target)
+    atomic_write(target, json.dumps(_jsonable(metadata)))
 
 
 def write_datasets(
@@ -426,7 +416,7 @@ def verify_checksums(path: str | os.PathLike, *, required: bool = False) -> bool
         file = path / name
         if not file.is_file():
             raise _corrupt(file, "is missing")
-        if _sha256(file) != expected:
+        if sha256(file) != expected:
             raise _corrupt(file, "does not match the SHA-256 recorded in its metadata")
     return True
 

@@ -2,7 +2,7 @@
 
 The levels of one offline task come from one collection run (:func:`collect_levels`), so
 they share one lock, ``<root>/.locks/<namespace>/<family>-<task>-v<version>.lock``
-(a ``filelock`` file lock, released by the OS if its holder dies). Whoever needs them
+(a :class:`~torchrl_esr.runs.lock.RunLock`, released by the OS if its holder dies). Whoever needs them
 checks and collects while holding it; a job that finds it held waits, saying so, and
 then finds the datasets written. The collection seed is a setting of its own
 (``dataset.collect_seed``), never a run's seed, so every job of a grid asks for the same
@@ -27,12 +27,11 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from filelock import FileLock, Timeout
-
 from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id, project_level
 from torchrl_esr.data.dataset import NO_DATASET, OfflineDataset, load_dataset
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.minari_io import minari_dataset_dir, minari_root
+from torchrl_esr.runs.lock import RunLock
 
 if TYPE_CHECKING:
     from torchrl_esr.envs import TaskPair
@@ -52,22 +51,9 @@ def collection_lock(family: str, task: str, *, version: int = 0, namespace: str 
     """Hold the lock of ``family``/``task``'s datasets for the block, waiting while another process holds it."""
     path = lock_path(family, task, version=version, namespace=namespace, root=root)
     path.parent.mkdir(parents=True, exist_ok=True)
-    lock = FileLock(path)
-    try:
-        lock.acquire(timeout=0)
-    except Timeout:
-        logger.warning(
-            "Another job is collecting the datasets %s/%s-%s (lock %s held); waiting for it to finish.",
-            namespace,
-            family,
-            task,
-            path,
-        )
-        lock.acquire()
-    try:
+    waiting = "Another job is collecting the datasets %s/%s-%s (lock %s held by pid %s); waiting for it to finish."
+    with RunLock(path, timeout=None, on_wait=lambda pid: logger.warning(waiting, namespace, family, task, path, pid)):
         yield
-    finally:
-        lock.release()
 
 
 def ensure_levels(

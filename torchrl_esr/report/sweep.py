@@ -12,7 +12,7 @@ Every point has a status:
 
 - ``finished``: ``summary.json`` exists and holds an online evaluation;
 - ``running``: no ``summary.json`` and a ``.lock`` file held by a live process (an ``fcntl``
-  lock on it, as :class:`~torchrl_esr.train.run_dir.RunDirectory` takes; a live pid written in
+  lock on it, as :class:`~torchrl_esr.runs.run_dir.RunDirectory` takes; a live pid written in
   it where the file system has no flock). Locks are seen from this host only;
 - ``stopped``: a begun run (``config.yaml``) with no ``summary.json``, no live lock and no
   ``error.txt``: it was interrupted or killed (a session or job that ended, Ctrl-C) and recorded
@@ -84,7 +84,7 @@ __all__ = [
 STATUSES = ("finished", "running", "stopped", "failed", "missing")
 UNFINISHED = ("running", "stopped", "failed", "missing")  # what the same grid command still runs
 METRICS = ("score", "return")  # the first one an evaluation has is the run's score
-# run-folder files that torchrl_esr.train.run_dir writes (named here, not imported: the report reads
+# run-folder files that torchrl_esr.runs.run_dir writes (named here, not imported: the report reads
 # folders without the training stack; tests/report/test_sweep.py checks that the names agree)
 MULTIRUN_FILE = "multirun.yaml"
 NO_DATASET = "none"  # dataset.kind of a run without offline data (torchrl_esr.data); its level is reported as this

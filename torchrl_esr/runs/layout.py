@@ -6,8 +6,9 @@ A run folder (``run_dir``, or one grid point's folder of a Hydra sweep) holds::
     overrides.yaml       its command line (what a resume composes again)
     .lock                held by the process running it (:mod:`torchrl_esr.runs.lock`)
     error.txt            the traceback of each failed attempt, appended
-    checkpoints/         checkpoint-<index>/ folders, sealed (:mod:`torchrl_esr.train.checkpoint`)
-    pretrained.pt        the pre-trained agent, for fine-tuning elsewhere
+    checkpoints/         checkpoint-<index>/ folders, sealed (:mod:`torchrl_esr.runs.checkpoint`)
+    pretrained.pt/       the pre-trained agent, for fine-tuning elsewhere: a sealed folder
+                         (:mod:`torchrl_esr.runs.pretrained`)
     logs/                the CSV metrics (TorchRL's CSVLogger)
     summary.json         written last: a run with one has finished
     learning_curve.png   its evaluations, offline and online

@@ -22,6 +22,7 @@ from torchrl_esr.data import (
 )
 from torchrl_esr.data.project import offline_dataset  # noqa: F401  (recipes import it from here)
 from torchrl_esr.envs import TaskPair, env_dims, make_env
+from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.config import resolve_finetune_data
 from torchrl_esr.train.evaluate import BatchedEvaluator, evaluate
@@ -183,7 +184,7 @@ def make_logger(logger_cfg: Mapping, run_dir: Path, *, config: Mapping | None = 
     W&B also gets ``logger.project``, ``logger.group`` (default: the env pair) and the
     resolved config.
     """
-    log_dir = str(run_dir / "logs")
+    log_dir = str(RunLayout(run_dir).log_dir)
     csv = get_logger("csv", logger_name=log_dir, experiment_name="metrics")
     if not logger_cfg.get("extra"):
         return csv

@@ -2,7 +2,7 @@
 
 :class:`OfflineToOnline` owns the order of a run and nothing else: it restores a
 checkpoint, a pre-trained agent or a grid's shared pre-training
-(:mod:`~torchrl_esr.train.shared_pretraining`), runs :func:`~torchrl_esr.train.loop.pretrain`, makes
+(:mod:`~torchrl_esr.runs.shared_pretraining`), runs :func:`~torchrl_esr.train.loop.pretrain`, makes
 the switch (Algorithm 2's start: ``agent.start_finetuning()`` and the fine-tuning RNG
 seed), writes ``pretrained.pt`` and runs :func:`~torchrl_esr.train.loop.finetune`. The
 switch happens in one place, :meth:`OfflineToOnline._enter_online`, whether it is made
@@ -25,12 +25,13 @@ from torchrl.envs import EnvBase
 from torchrl.record.loggers import Logger
 
 from torchrl_esr.envs import TaskPair
+from torchrl_esr.runs.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
+from torchrl_esr.runs.layout import RunLayout
+from torchrl_esr.runs.shared_pretraining import SharedPretraining
 from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.allocator import keep_freed_memory
-from torchrl_esr.train.checkpoint import latest_checkpoint, load_checkpoint, read_progress, save_checkpoint
 from torchrl_esr.train.loop import Evaluate, Progress, finetune, pretrain
 from torchrl_esr.train.seeding import seed_everything
-from torchrl_esr.train.shared_pretraining import SharedPretraining
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
 __all__ = ["Buffers", "OfflineToOnline", "Schedule"]
@@ -153,7 +154,7 @@ class OfflineToOnline:
 
     @property
     def pretrained_file(self) -> Path:
-        return Path(self.run_dir) / "pretrained.pt"
+        return RunLayout(self.run_dir).pretrained_file
 
     def run(self, *, resume: bool, pretrained: str | Path | None = None, stop: StopRequest = NEVER_STOP) -> Progress:
         """Train to the end of the online budget; returns the final :class:`Progress`.

@@ -22,7 +22,7 @@ from hydra.types import RunMode
 from omegaconf import OmegaConf
 
 from torchrl_esr.errors import ConfigError, DatasetError
-from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
+from torchrl_esr.runs.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 from torchrl_esr.train.seeding import job_threads
 
 if TYPE_CHECKING:
@@ -31,7 +31,6 @@ if TYPE_CHECKING:
 
 __all__ = ["PretrainedIO", "exit_on_user_error", "open_run", "pretrained_io", "run_dataset"]
 
-IDENTITY_IGNORES = ("lr",)  # beyond the online-only settings, what a fine-tuning may change without pre-training again
 USER_ERROR_STATUS = 2  # the exit status of a command stopped by a setting or dataset to fix
 
 
@@ -109,7 +108,7 @@ def _resumed_config(config: dict, given: list[str], config_name: str) -> Callabl
 
 
 def open_run(config: dict) -> RunDirectory:
-    """Claim this job's run folder (see :class:`~torchrl_esr.train.run_dir.RunDirectory`).
+    """Claim this job's run folder (see :class:`~torchrl_esr.runs.run_dir.RunDirectory`).
 
     ``config["run_dir"]`` is set to the folder actually used, and the returned run's
     ``threads`` to :func:`~torchrl_esr.train.seeding.job_threads` of the launcher. In a single
@@ -140,7 +139,7 @@ def run_dataset(dataset: OfflineDataset, config: Mapping) -> OfflineDataset:
     """``dataset`` with the normalisation this run uses: its own statistics, or, with
     ``pretrained=PATH pretrained_normalization=saved``, those the pre-trained agent was trained with."""
     if config.get("pretrained") and config.get("pretrained_normalization") == "saved":
-        from torchrl_esr.train.pretrained import read_pretrained
+        from torchrl_esr.runs.pretrained import read_pretrained
 
         saved = read_pretrained(config["pretrained"])
         return dataclasses.replace(dataset, obs_mean=saved.obs_mean, obs_std=saved.obs_std)
@@ -165,12 +164,10 @@ class PretrainedIO:
 
 def pretrained_io(agent: Agent, dataset: OfflineDataset, config: Mapping) -> PretrainedIO:
     """The :class:`PretrainedIO` of ``agent`` trained on ``dataset`` with ``config``."""
-    from torchrl_esr.train.pretrained import check_pretrained, load_pretrained, save_pretrained
-    from torchrl_esr.train.shared_pretraining import pretraining_algo_settings, pretraining_env_settings
+    from torchrl_esr.runs.pretrained import check_pretrained, load_pretrained, save_pretrained
+    from torchrl_esr.train.pretraining_identity import pretrained_identity
 
-    algo = {k: v for k, v in pretraining_algo_settings(config["algo"]).items() if k not in IDENTITY_IGNORES}
-    env = pretraining_env_settings(config["env"])  # any pair with the same M_i may fine-tune it
-    identity = {"env": env, "algo": algo, "network": config["network"]}
+    identity = pretrained_identity(config)
     statistics = {"dataset_id": dataset.dataset_id, "obs_mean": dataset.obs_mean, "obs_std": dataset.obs_std}
     saved_normalization = config.get("pretrained_normalization") == "saved"
 

@@ -410,7 +410,7 @@ class RunConfig:
     """``dataset``: the pre-training must come from this dataset; ``saved``: use its saved statistics"""
     shared_pretraining: str | None = None
     """a folder where runs that pre-train alike (differing only from the switch on) share one
-    pre-training (:mod:`torchrl_esr.train.shared_pretraining`); ``null``: each run pre-trains"""
+    pre-training (:mod:`torchrl_esr.runs.shared_pretraining`); ``null``: each run pre-trains"""
     experiment_name: str = MISSING
     """a grid's folder under ``multirun/``"""
 

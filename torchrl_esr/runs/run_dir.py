@@ -16,8 +16,10 @@ setting is refused by name. The continued config must equal the saved ``config.y
 (:func:`config_differences`): a run is never continued under settings it was not started with.
 
 ``config.yaml`` is written by :meth:`RunDirectory.begin`, once the run's data, envs and
-learner have been built; a start that fails before it leaves no run behind (nor the parent
-folders it created, such as ``runs/<env>/<algo>/``), so the same command can be given again.
+learner have been built (it, ``overrides.yaml`` and ``summary.json`` are each written in one
+flushed step, :func:`~torchrl_esr.runs.seal.atomic_write`); a start that fails before it leaves
+no run behind (nor the parent folders it created, such as ``runs/<env>/<algo>/``), so the same
+command can be given again.
 A run that fails after it appends the traceback to the folder's ``error.txt`` (kept across
 attempts; the sweep report shows its last line). In a grid every failure and refusal is also
 logged as it happens: Hydra's multirun holds a job's exception back until the whole grid has
@@ -39,6 +41,7 @@ import yaml
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.runs.lock import RunLock
+from torchrl_esr.runs.seal import atomic_write
 
 logger = logging.getLogger(__name__)
 
@@ -65,12 +68,6 @@ _BUSY = (
     "Another process (pid {pid}) is running in {folder}; two runs never share a folder. "
     "Wait for it to finish (or stop it), or choose another run_dir."
 )
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def config_differences(old: dict, new: dict, *, ignore: frozenset[str] = frozenset(), prefix: str = "") -> list[str]:
@@ -192,9 +189,9 @@ class RunDirectory(RunLayout):
     def begin(self) -> None:
         """Record a new run: ``config.yaml`` (resolved) and ``overrides.yaml`` (its command line)."""
         if not self._begun:
-            _atomic_write(self.config_file, yaml.safe_dump(self.config, sort_keys=False))
+            atomic_write(self.config_file, yaml.safe_dump(self.config, sort_keys=False))
             if self.overrides is not None:
-                _atomic_write(self.overrides_file, yaml.safe_dump(list(self.overrides)))
+                atomic_write(self.overrides_file, yaml.safe_dump(list(self.overrides)))
             self._begun = True
 
     @property
@@ -232,7 +229,7 @@ class RunDirectory(RunLayout):
         self.close()
 
     def write_summary(self, summary: dict) -> None:
-        _atomic_write(self.summary_file, json.dumps(summary, indent=2))
+        atomic_write(self.summary_file, json.dumps(summary, indent=2))
 
 
 def _remove_if_empty(folders: tuple[Path, ...]) -> None:

@@ -22,15 +22,15 @@ from torchrl.checkpoint import Checkpoint, DumpLoadCheckpointAdapter
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers import SamplerWithoutReplacement
 
-import torchrl_esr.train.checkpoint as checkpoint_module
-from torchrl_esr.train.checkpoint import (
-    CHECKPOINT_DIR,
+import torchrl_esr.runs.seal as seal_module
+from torchrl_esr.runs.checkpoint import (
     CheckpointError,
     latest_checkpoint,
     load_checkpoint,
     read_progress,
     save_checkpoint,
 )
+from torchrl_esr.runs.layout import CHECKPOINT_DIR
 
 STORAGES = [LazyTensorStorage, LazyMemmapStorage]
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -234,7 +234,7 @@ import os, shutil, signal, sys
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
-from torchrl_esr.train.checkpoint import save_checkpoint
+from torchrl_esr.runs.checkpoint import save_checkpoint
 
 run_dir, kill_point = sys.argv[1:]
 buffer = TensorDictReplayBuffer(storage=LazyMemmapStorage(1024))
@@ -509,8 +509,8 @@ def test_resuming_hashes_each_file_once(tmp_path, monkeypatch):
     _train(state, 2)
     saved = save_checkpoint(tmp_path, {**state, "progress": {"step": 2}})
     hashed = []
-    real_sha256 = checkpoint_module._sha256
-    monkeypatch.setattr(checkpoint_module, "_sha256", lambda file: hashed.append(file) or real_sha256(file))
+    real_sha256 = seal_module.sha256
+    monkeypatch.setattr(seal_module, "sha256", lambda file: hashed.append(file) or real_sha256(file))
 
     latest = latest_checkpoint(tmp_path)
     assert load_checkpoint(latest, _objects(1), verify=False) == {"step": 2}

@@ -1,7 +1,8 @@
-"""pretrained.pt: exact round trip, refusal of crafted and damaged files, settings and dataset checks."""
+"""pretrained.pt: exact round trip, refusal of crafted and damaged folders, settings and dataset checks."""
 
 from __future__ import annotations
 
+import json
 import pickle
 import re
 from pathlib import Path
@@ -11,7 +12,8 @@ import torch
 from torch import nn
 
 from torchrl_esr.errors import ConfigError
-from torchrl_esr.train.pretrained import FORMAT, load_pretrained, read_pretrained, save_pretrained
+from torchrl_esr.runs.pretrained import FORMAT, load_pretrained, read_pretrained, save_pretrained
+from torchrl_esr.runs.seal import CHECKSUMS_FILE, sha256
 
 IDENTITY = {"env": "reacher", "algo": {"name": "esr", "num_critics": 2}, "network": {"sf_cells": [8, 8]}}
 MEAN = torch.tensor([0.5, -1.0, 2.0])
@@ -31,6 +33,21 @@ class _WritesMarker:
 def _modules(seed: int) -> dict[str, nn.Module]:
     torch.manual_seed(seed)
     return {"actor": nn.Linear(3, 2), "critic": nn.Sequential(nn.Linear(5, 4), nn.LayerNorm(4))}
+
+
+def _weights_file(path: Path, module: str) -> Path:
+    (file,) = (path / "components").glob(f"*module-{module}/state.pt")
+    return file
+
+
+def _reseal(path: Path) -> None:
+    """Rewrite checksums.json for the files now in ``path``, as a crafted folder would."""
+    checksums = {
+        file.relative_to(path).as_posix(): {"bytes": file.stat().st_size, "sha256": sha256(file)}
+        for file in sorted(path.rglob("*"))
+        if file.is_file() and file.name != CHECKSUMS_FILE
+    }
+    (path / CHECKSUMS_FILE).write_text(json.dumps(checksums))
 
 
 def _save(path: Path, modules: dict | None = None, **overrides) -> dict[str, nn.Module]:
@@ -55,8 +72,11 @@ def test_round_trip_restores_modules_and_what_they_were_trained_on(tmp_path):
             assert torch.equal(p, q), f"{name}.{key}"
     assert info.identity == IDENTITY and info.dataset_id == "reacher/expert-v0"
     assert torch.equal(info.obs_mean, MEAN) and torch.equal(info.obs_std, STD)
-    assert [p.name for p in tmp_path.iterdir()] == ["pretrained.pt"]  # no temporary file left
-    assert torch.load(path, weights_only=True)["format"] == FORMAT
+    assert [p.name for p in tmp_path.iterdir()] == ["pretrained.pt"]  # no temporary folder left
+    manifest = json.loads((path / "manifest.json").read_text())
+    assert manifest["metadata"] == {"format": FORMAT, "identity": IDENTITY, "dataset_id": "reacher/expert-v0"}
+    with pytest.raises(FileExistsError, match="written once"):
+        _save(path)
 
 
 def test_crafted_file_is_refused_without_running_it(tmp_path):
@@ -65,9 +85,12 @@ def test_crafted_file_is_refused_without_running_it(tmp_path):
     assert marker.exists()  # the payload is live: plain unpickling writes the marker
     marker.unlink()
     path = tmp_path / "pretrained.pt"
-    torch.save({"format": FORMAT, "modules": {"actor": _WritesMarker(marker)}}, path)
+    _save(path)
+    crafted = _weights_file(path, "actor")
+    torch.save({"weight": _WritesMarker(marker)}, crafted)
+    _reseal(path)  # the checksums match: only refusing to unpickle protects the run
 
-    with pytest.raises(ConfigError, match=f"{re.escape(str(path))} holds objects other than tensors"):
+    with pytest.raises(ConfigError, match=f"{re.escape(str(crafted))} holds objects other than tensors"):
         _load(path)
     assert not marker.exists()
 
@@ -75,8 +98,9 @@ def test_crafted_file_is_refused_without_running_it(tmp_path):
 def test_truncated_file_gives_a_clear_error(tmp_path):
     path = tmp_path / "pretrained.pt"
     _save(path)
-    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
-    with pytest.raises(ConfigError, match=f"{re.escape(str(path))} is damaged .*pre-train again"):
+    weights = _weights_file(path, "critic")
+    weights.write_bytes(weights.read_bytes()[: weights.stat().st_size // 2])
+    with pytest.raises(ConfigError, match=f"{re.escape(str(path))} is damaged: .*module-critic.* bytes.*pre-train again"):
         _load(path)
 
 
@@ -84,10 +108,11 @@ def test_overwritten_tensor_bytes_are_detected(tmp_path):
     path = tmp_path / "pretrained.pt"
     modules = _save(path)
     weight = modules["actor"].weight.detach()
-    content = path.read_bytes()
+    file = _weights_file(path, "actor")
+    content = file.read_bytes()
     start = content.index(weight.numpy().tobytes())
-    path.write_bytes(content[:start] + (weight + 1).numpy().tobytes() + content[start + weight.numel() * 4 :])
-    assert not torch.equal(torch.load(path, weights_only=True)["modules"]["actor"]["weight"], weight)
+    file.write_bytes(content[:start] + (weight + 1).numpy().tobytes() + content[start + weight.numel() * 4 :])
+    assert not torch.equal(torch.load(file, weights_only=True)["weight"], weight)
 
     with pytest.raises(ConfigError, match=f"{re.escape(str(path))} is damaged: .*sha256 mismatch"):
         _load(path)
@@ -96,10 +121,17 @@ def test_overwritten_tensor_bytes_are_detected(tmp_path):
 def test_missing_file_and_file_of_another_format_are_named(tmp_path):
     with pytest.raises(ConfigError, match="pretrained=.*nowhere.pt does not exist"):
         _load(tmp_path / "nowhere.pt")
-    older = tmp_path / "older.pt"  # the layout before checksums and dataset ids
+    older = tmp_path / "older.pt"  # the layout before checksums and dataset ids: one torch.save file
     torch.save({"modules": {}, "identity": IDENTITY, "obs_mean": MEAN, "obs_std": STD}, older)
-    with pytest.raises(ConfigError, match=f"{re.escape(str(older))} has format None.*pre-train again"):
+    with pytest.raises(ConfigError, match=f"{re.escape(str(older))} is a file.*older torchrl_esr.*pre-train again"):
         read_pretrained(older)
+    other = tmp_path / "other.pt"  # a sealed folder of another format (a checkpoint, say)
+    _save(other)
+    manifest = json.loads((other / "manifest.json").read_text())
+    manifest["metadata"]["format"] = "torchrl_esr.checkpoint/2"
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match=f"{re.escape(str(other))}.*has format 'torchrl_esr.checkpoint/2'.*pre-train again"):
+        read_pretrained(other)
 
 
 def test_other_settings_are_refused(tmp_path):

@@ -1,42 +1,46 @@
 """The pre-trained agent of a run, ``pretrained.pt``: what offline pre-training hands to fine-tuning.
 
-The file is one :func:`torch.save` dict of tensors and plain values, read back with
-``weights_only=True``, so loading a crafted file cannot run code:
+``pretrained.pt`` is a folder: a modules-only checkpoint of the same sealed format as a run's
+checkpoints (:mod:`torchrl_esr.runs.sealed`: torchrl's manifest, one tensor-only ``state.pt``
+per part, read back with ``weights_only=True`` so that loading a crafted one cannot run code,
+and ``checksums.json``, checked on every read so that a truncated or overwritten file is
+refused naming the folder). Its parts are ``module-<name>`` (each module's ``state_dict``) and
+``statistics`` (``obs_mean``, ``obs_std``: the observation statistics that normalised the
+dataset and the envs); its manifest's ``metadata`` holds
 
 - ``format``: :data:`FORMAT`;
-- ``modules``: name -> ``state_dict`` of the agent's modules;
 - ``identity``: the settings that shape the networks (the env pair's offline side, algorithm, network);
-- ``dataset_id``, ``obs_mean``, ``obs_std``: the dataset it was pre-trained on and the
-  observation statistics that normalised that dataset and the envs;
-- ``sha256``: a checksum of all the entries above, checked on every read, so that a
-  truncated or overwritten file is refused naming the file.
+- ``dataset_id``: the dataset it was pre-trained on.
+
+Unlike a checkpoint it has no rotation (one per run, written once) and no RNG state (fine-tuning
+reseeds at the switch).
 
 Reusing a pre-training checks both what it is and what it was trained on: the
 ``identity`` must equal the run's, and the run's dataset must be the same (same id,
 same statistics), unless the run asks for the saved statistics
 (``use_saved_normalization=True``) and normalises its own data and envs with them.
-All refusals are :class:`~torchrl_esr.errors.ConfigError` naming the file and the fix.
+All refusals are :class:`~torchrl_esr.errors.ConfigError` naming the folder and the fix.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-import pickle
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import torch
+from torchrl.checkpoint import Checkpoint, CheckpointError
 
 from torchrl_esr.errors import ConfigError
-from torchrl_esr.train.run_dir import config_differences
+from torchrl_esr.runs.run_dir import config_differences
+from torchrl_esr.runs.seal import SealError, verify
+from torchrl_esr.runs.sealed import components, read_metadata, write_sealed
 
 __all__ = ["FORMAT", "Pretrained", "check_pretrained", "load_pretrained", "read_pretrained", "save_pretrained"]
 
-FORMAT = "torchrl_esr.pretrained/2"
+FORMAT = "torchrl_esr.pretrained/3"
+_STATISTICS = "statistics"
+_MODULE = "module-"
 # Statistics of one dataset computed twice (another device, another reduction order) agree to this.
 _RTOL, _ATOL = 1e-5, 1e-6
 _FIX = "Point pretrained= at the pretrained.pt that a finished offline phase wrote, or pre-train again."
@@ -44,20 +48,33 @@ _FIX = "Point pretrained= at the pretrained.pt that a finished offline phase wro
 
 @dataclass(frozen=True)
 class Pretrained:
-    """The contents of a ``pretrained.pt``.
+    """What a ``pretrained.pt`` holds, its modules' weights left unread.
 
     Attributes:
-        modules: name -> ``state_dict`` of each saved module.
+        module_names: the names of the saved modules.
         identity: the env pair, algorithm and network settings it was trained with.
         dataset_id: the dataset it was pre-trained on.
         obs_mean, obs_std: ``[obs_dim]`` statistics that normalised that dataset and the envs.
     """
 
-    modules: dict[str, dict[str, torch.Tensor]]
+    module_names: tuple[str, ...]
     identity: dict
     dataset_id: str
     obs_mean: torch.Tensor
     obs_std: torch.Tensor
+
+
+class _Statistics:
+    """The observation statistics as a ``state_dict`` holder, a part of the checkpoint."""
+
+    def __init__(self, obs_mean: torch.Tensor | None = None, obs_std: torch.Tensor | None = None):
+        self.tensors = {"obs_mean": obs_mean, "obs_std": obs_std}
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return self.tensors
+
+    def load_state_dict(self, state: Mapping[str, torch.Tensor]) -> None:
+        self.tensors = dict(state)
 
 
 def save_pretrained(
@@ -69,75 +86,61 @@ def save_pretrained(
     obs_mean: torch.Tensor,
     obs_std: torch.Tensor,
 ) -> None:
-    """Write the pre-trained ``modules`` and what they were trained on to ``path``, atomically.
+    """Write the pre-trained ``modules`` and what they were trained on to the folder ``path``, sealed.
 
     Args:
-        path: the file to write (a run's ``pretrained.pt``).
+        path: the folder to write (a run's ``pretrained.pt``); it must not exist.
         modules: name -> module; their ``state_dict`` is saved.
-        identity: JSON-able settings that must match when the file is reused.
+        identity: JSON-able settings that must match when the folder is reused.
         dataset_id: the pre-training dataset.
         obs_mean, obs_std: the observation statistics that normalised it.
+
+    Raises:
+        FileExistsError: ``path`` exists (a pre-training is never overwritten).
     """
     path = Path(path)
-    payload = {
-        "format": FORMAT,
-        "modules": {name: module.state_dict() for name, module in modules.items()},
-        "identity": identity,
-        "dataset_id": dataset_id,
-        "obs_mean": torch.as_tensor(obs_mean).detach().cpu().clone(),
-        "obs_std": torch.as_tensor(obs_std).detach().cpu().clone(),
-    }
-    payload["sha256"] = _digest(payload)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        torch.save(payload, tmp)
-        with tmp.open("rb") as handle:
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    if path.exists():
+        raise FileExistsError(f"{path} exists already; a pre-trained agent is written once.")
+    statistics = _Statistics(*(torch.as_tensor(s).detach().cpu().clone() for s in (obs_mean, obs_std)))
+    checkpoint = components(modules=modules, states={_STATISTICS: statistics})
+    write_sealed(checkpoint, path, metadata={"format": FORMAT, "identity": identity, "dataset_id": dataset_id})
 
 
 def read_pretrained(path: str | Path) -> Pretrained:
-    """The verified contents of the ``pretrained.pt`` at ``path``, without loading them anywhere.
+    """What the ``pretrained.pt`` at ``path`` holds, verified, without loading its modules anywhere.
 
     Lets a run read the saved normalisation statistics before it builds its data and envs.
 
     Raises:
-        ConfigError: the file is missing, damaged (truncated, or its checksum differs),
+        ConfigError: the folder is missing, damaged (a file truncated or of another sha256),
             holds anything but tensors and plain values, or was not written by
             :func:`save_pretrained`.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"pretrained={path} does not exist. {_FIX}")
-    try:
-        saved = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as error:
+    if path.is_file():
         raise ConfigError(
-            f"{path} holds objects other than tensors and plain values; it is refused, since loading it could run "
-            f"code. {_FIX}"
-        ) from error
-    except (RuntimeError, OSError, EOFError, ValueError) as error:
-        raise ConfigError(f"{path} is damaged (truncated or not a torch file: {error}). {_FIX}") from error
-    if not isinstance(saved, dict) or saved.get("format") != FORMAT:
-        found = saved.get("format") if isinstance(saved, dict) else type(saved).__name__
-        raise ConfigError(
-            f"{path} has format {found!r}, not {FORMAT!r}: an older torchrl_esr or another program wrote it. {_FIX}"
+            f"{path} is a file, not a pretrained.pt folder: an older torchrl_esr (format torchrl_esr.pretrained/2 "
+            f"or before) or another program wrote it. {_FIX}"
         )
-    checksum = saved.pop("sha256", None)
     try:
-        intact = checksum == _digest(saved)
-    except TypeError:
-        intact = False
-    if not intact:
-        raise ConfigError(f"{path} is damaged: its contents differ from those saved (sha256 mismatch). {_FIX}")
+        metadata = read_metadata(path, FORMAT)
+    except CheckpointError as error:
+        raise ConfigError(f"{error}. {_FIX}") from error
+    try:
+        verify(path)
+    except SealError as error:
+        raise ConfigError(f"{path} is damaged: {error}. {_FIX}") from error
+    statistics = _Statistics()
+    _load(components(states={_STATISTICS: statistics}), path, {_STATISTICS})
+    names = Checkpoint.manifest(path)["components"]
     return Pretrained(
-        modules=saved["modules"],
-        identity=saved["identity"],
-        dataset_id=saved["dataset_id"],
-        obs_mean=saved["obs_mean"],
-        obs_std=saved["obs_std"],
+        module_names=tuple(name.removeprefix(_MODULE) for name in names if name.startswith(_MODULE)),
+        identity=metadata["identity"],
+        dataset_id=metadata["dataset_id"],
+        obs_mean=statistics.tensors["obs_mean"],
+        obs_std=statistics.tensors["obs_std"],
     )
 
 
@@ -154,7 +157,7 @@ def check_pretrained(
     """The ``pretrained.pt`` at ``path``, once checked to fit this run; loads nothing.
 
     Args:
-        path: a file written by :func:`save_pretrained`.
+        path: a folder written by :func:`save_pretrained`.
         module_names: the names of the modules the run will load from it.
         identity: this run's settings; they must equal the saved ones.
         dataset_id, obs_mean, obs_std: this run's dataset and the statistics its data and
@@ -163,7 +166,7 @@ def check_pretrained(
             envs with the returned (saved) statistics, as the networks were trained.
 
     Returns:
-        The file's contents; ``obs_mean`` and ``obs_std`` are the saved statistics.
+        What the folder holds; ``obs_mean`` and ``obs_std`` are the saved statistics.
 
     Raises:
         ConfigError: see :func:`read_pretrained`; or the settings differ; or the dataset
@@ -180,9 +183,9 @@ def check_pretrained(
         )
     if not use_saved_normalization:
         _check_dataset(path, saved, dataset_id, torch.as_tensor(obs_mean).cpu(), torch.as_tensor(obs_std).cpu())
-    missing = sorted(set(module_names) - set(saved.modules))
+    missing = sorted(set(module_names) - set(saved.module_names))
     if missing:
-        raise ConfigError(f"{path} holds no module {missing} (it holds {sorted(saved.modules)}). {_FIX}")
+        raise ConfigError(f"{path} holds no module {missing} (it holds {sorted(saved.module_names)}). {_FIX}")
     return saved
 
 
@@ -197,7 +200,7 @@ def load_pretrained(
     use_saved_normalization: bool = False,
 ) -> Pretrained:
     """Load the ``pretrained.pt`` at ``path`` into ``modules`` (name -> freshly built module,
-    loaded in place) after :func:`check_pretrained`; returns the file's contents.
+    loaded in place) after :func:`check_pretrained`; returns what the folder holds.
 
     Raises:
         ConfigError: as :func:`check_pretrained`.
@@ -211,8 +214,7 @@ def load_pretrained(
         obs_std=obs_std,
         use_saved_normalization=use_saved_normalization,
     )
-    for name, module in modules.items():
-        module.load_state_dict(saved.modules[name])
+    _load(components(modules=modules), Path(path), {f"{_MODULE}{name}" for name in modules})
     return saved
 
 
@@ -249,28 +251,9 @@ def _check_dataset(
         )
 
 
-def _digest(payload: Mapping[str, Any]) -> str:
-    """sha256 of ``payload``'s keys, plain values, and tensors' dtypes, shapes and bytes, in a fixed order."""
-    digest = hashlib.sha256()
-
-    def feed(value: Any) -> None:
-        if isinstance(value, torch.Tensor):
-            tensor = value.detach().cpu().contiguous()
-            digest.update(f"tensor {tensor.dtype} {list(tensor.shape)}:".encode())
-            digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
-        elif isinstance(value, Mapping):
-            digest.update(b"{")
-            for key in sorted(value, key=str):
-                feed(key)
-                feed(value[key])
-            digest.update(b"}")
-        elif isinstance(value, (list, tuple)):
-            digest.update(b"[")
-            for item in value:
-                feed(item)
-            digest.update(b"]")
-        else:
-            digest.update(json.dumps(value).encode())
-
-    feed(payload)
-    return digest.hexdigest()
+def _load(checkpoint: Checkpoint, path: Path, parts: set[str]) -> None:
+    """Load ``parts`` of ``checkpoint`` from ``path`` (verified already), refusals as :class:`ConfigError`."""
+    try:
+        checkpoint.load(path, components=parts)
+    except CheckpointError as error:
+        raise ConfigError(f"Cannot load {path}: {error}. {_FIX}") from error

@@ -19,7 +19,7 @@ from torchrl_esr.report.archive import (
     read_pack,
     restore_finished_runs,
 )
-from torchrl_esr.train.run_dir import RunDirectory
+from torchrl_esr.runs.run_dir import RunDirectory
 
 CONFIG = {"env": {"name": "reacher"}, "algo": {"name": "esr"}, "seed": 0, "resume": None}
 

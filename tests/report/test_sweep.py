@@ -24,8 +24,8 @@ from torchrl_esr.report.statistics import ALL_SHARED, pairwise_improvement
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
 from torchrl_esr.report.writing import write_sweep_report
 from torchrl_esr.runs.layout import RunLayout
+from torchrl_esr.runs.run_dir import RunDirectory
 from torchrl_esr.train.loop import Progress
-from torchrl_esr.train.run_dir import RunDirectory
 from torchrl_esr.train.summary import run_summary
 
 REPS = 200

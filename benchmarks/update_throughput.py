@@ -41,6 +41,7 @@ from tensordict import TensorDict
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils.flop_counter import FlopCounterMode
 
+from torchrl_esr.config.schema import NetworkConfig, SACConfig
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
 from torchrl_esr.train.agent import ESRAgent
 from torchrl_esr.train.allocator import keep_freed_memory
@@ -112,11 +113,10 @@ def esr_agent(case: Case, device: torch.device, *, online: bool, compile: bool) 
 
 def sac_agent(case: Case, device: torch.device):
     """``algo=sac``'s learner, critics and actor ``case.hidden`` wide."""
-    algo = {"alpha_init": 1.0, "target_entropy": "auto", "gamma": 0.99, "lr": 3e-4, "tau": 0.005}
+    algo = SACConfig(name="sac", alpha_init=1.0, target_entropy="auto", gamma=0.99, lr=3e-4, tau=0.005)
     cells = [case.hidden, case.hidden]
-    agent = _sac_agent(
-        algo, {"actor_cells": cells, "critic_cells": cells}, case.observation_dim, case.action_dim, compile=False
-    )
+    network = NetworkConfig(actor_cells=cells, critic_cells=cells)
+    agent = _sac_agent(algo, network, case.observation_dim, case.action_dim, compile=False)
     agent.loss.to(device)
     return agent
 

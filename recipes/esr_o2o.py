@@ -16,11 +16,11 @@ import time
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
+from torchrl_esr.config import check_config, plain_config, run_settings  # also registers the schema with Hydra
 from torchrl_esr.third_party import quiet_console
-from torchrl_esr.train import GracefulStop  # also registers the config schema with Hydra
-from torchrl_esr.train.config import check_config
+from torchrl_esr.train import GracefulStop
 from torchrl_esr.train.run import exit_on_user_error, open_run
 
 
@@ -29,14 +29,15 @@ from torchrl_esr.train.run import exit_on_user_error, open_run
 def main(cfg: DictConfig) -> None:
     started = time.perf_counter()
     quiet_console()
-    with open_run(OmegaConf.to_container(cfg, resolve=True)) as run, GracefulStop() as stop:
-        config = run.config  # a resumed run goes on with the settings it was started with
-        cfg = OmegaConf.create(config)
-        pair = check_config(config)  # a failed check leaves no run folder behind
+    with open_run(plain_config(cfg)) as run, GracefulStop() as stop:
+        config = run.config  # plain, as config.yaml stores it; a resumed run goes on with its own settings
+        settings = run_settings(config)  # the same, typed: what the package reads
+        pair = check_config(settings)  # a failed check leaves no run folder behind
         if run.finished:
             return print(f"already finished: {run.summary_file}")
 
         # torch, torchrl and the simulators load here, once the settings are known to be valid
+        from torchrl_esr.config import check_learner
         from torchrl_esr.report import plot_learning_curve
         from torchrl_esr.train import OfflineToOnline, Schedule, pretrained_io, run_dataset
         from torchrl_esr.train.builders import (
@@ -47,7 +48,6 @@ def main(cfg: DictConfig) -> None:
             normalized,
             offline_dataset,
         )
-        from torchrl_esr.train.config import check_learner
         from torchrl_esr.train.seeding import seed_everything, set_threads
         from torchrl_esr.train.shared_pretraining import SharedPretraining
         from torchrl_esr.train.summary import run_summary
@@ -55,43 +55,53 @@ def main(cfg: DictConfig) -> None:
         set_threads(run.threads)
 
         # Create the offline dataset of M_i, normalised by its own statistics (or a pre-training's)
-        dataset = run_dataset(offline_dataset(config["dataset"], pair, progress=cfg.progress), config)
-        train_data = normalized(dataset, cfg.env.reward_shift)
-        seed_everything(cfg.seed)  # after the data: a run that collected them goes on like one that read them
+        dataset = run_dataset(offline_dataset(settings.dataset, pair, progress=settings.progress), config)
+        train_data = normalized(dataset, settings.env.reward_shift)
+        seed_everything(settings.seed)  # after the data: a run that collected them goes on like one that read them
 
         # Create the environments of M_i and M_j (normalised like the data) and their evaluators
         envs = make_task_envs(
-            pair, dataset, episodes=cfg.eval.episodes, seed=cfg.seed, reward_shift=cfg.env.reward_shift
+            pair, dataset, episodes=settings.eval.episodes, seed=settings.seed, reward_shift=settings.env.reward_shift
         )
 
         # Create the agent (loss, optimiser, target updates) and its replay buffers
-        agent = make_agent(config["algo"], config["network"], pair, compile=cfg.compile)
-        check_learner(config, pretrains=agent.pretrains)
-        buffers = make_buffers(agent, train_data, pair, config)
+        agent = make_agent(settings.algo, settings.network, pair, compile=settings.compile)
+        check_learner(settings, pretrains=agent.pretrains)
+        buffers = make_buffers(agent, train_data, pair, settings)
         pretrained = pretrained_io(agent, dataset, config)
-        if cfg.pretrained and not run.resuming:
-            pretrained.check(Path(cfg.pretrained))  # a pretrained.pt that does not fit is refused here
+        if settings.pretrained and not run.resuming:
+            pretrained.check(Path(settings.pretrained))  # a pretrained.pt that does not fit is refused here
 
         # Create the logger and record the run
-        logger = make_logger(config["logger"], run.path, config=config)
+        logger = make_logger(settings, run.path, config=config)
         run.begin()
 
         # Pre-train on M_i, switch, fine-tune on M_j (evaluating, checkpointing, resumable)
         trainer = OfflineToOnline(
-            agent, buffers, envs.make_online_env, envs.evaluate_offline, envs.evaluate_online,
-            Schedule.from_config(config, pair), run.path, cfg.seed, pretrained.save, pretrained.load,
-            logger=logger, show_progress=cfg.progress, shared=SharedPretraining.for_run(config, run.threads),
+            agent=agent,
+            buffers=buffers,
+            envs=envs,
+            schedule=Schedule.from_settings(settings, pair),
+            run_dir=run.path,
+            seed=settings.seed,
+            save_pretrained=pretrained.save,
+            load_pretrained=pretrained.load,
+            logger=logger,
+            show_progress=settings.progress,
+            shared=SharedPretraining.for_run(config, run.threads),
             process_started=started,
-        )  # fmt: skip
-        progress = trainer.run(resume=run.resuming, pretrained=cfg.pretrained, stop=stop)
+        )
+        progress = trainer.run(resume=run.resuming, pretrained=settings.pretrained, stop=stop)
 
         # Report: summary.json and the learning curve
-        run.write_summary(run_summary(config, pair, dataset, progress))
-        title = f"{cfg.algo.name} on {pair.name} (seed {cfg.seed})"
+        run.write_summary(run_summary(settings, pair, dataset, progress))
         plot_learning_curve(
-            run.log_dir, run.plot_file, title=title, offline_task=f"{pair.offline_task} (M_i)",
+            run.log_dir,
+            run.plot_file,
+            title=f"{settings.algo.name} on {pair.name} (seed {settings.seed})",
+            offline_task=f"{pair.offline_task} (M_i)",
             online_task=f"{pair.online_task} (M_j)",
-        )  # fmt: skip
+        )
         print(f"done: {run.summary_file}, {run.plot_file}")
 
 

@@ -13,7 +13,7 @@ WITH_EXAMPLES = [name for name in MODULES if ">>>" in (importlib.util.find_spec(
 
 
 def test_the_examples_are_found():
-    assert {"torchrl_esr.objectives.esr", "torchrl_esr.train.config", "torchrl_esr.train.stop"} <= set(WITH_EXAMPLES)
+    assert {"torchrl_esr.objectives.esr", "torchrl_esr.config.checks", "torchrl_esr.train.stop"} <= set(WITH_EXAMPLES)
 
 
 @pytest.mark.parametrize("name", WITH_EXAMPLES)

@@ -7,6 +7,7 @@ import pytest
 
 PACKAGES = [
     "torchrl_esr",
+    "torchrl_esr.config",
     "torchrl_esr.data",
     "torchrl_esr.envs",
     "torchrl_esr.modules",

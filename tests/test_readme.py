@@ -16,9 +16,9 @@ from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
 
+from torchrl_esr.config import check_config, run_settings
 from torchrl_esr.data.project import collect_command
 from torchrl_esr.envs import get_task_pair
-from torchrl_esr.train.config import check_config
 
 REPO = Path(__file__).resolve().parents[1]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -65,7 +65,9 @@ def _composed(config_dir: Path, name: str, overrides: list[str]) -> dict:
         cfg = compose(config_name=name, overrides=overrides, return_hydra_config=True)
         HydraConfig.instance().set_config(cfg)  # for ${hydra:...} in the grids' configs
         return {
-            key: OmegaConf.to_container(cfg[key], resolve=True) if OmegaConf.is_config(cfg[key]) else cfg[key]
+            key: OmegaConf.to_container(cfg[key], resolve=True, enum_to_str=True)
+            if OmegaConf.is_config(cfg[key])
+            else cfg[key]
             for key in cfg
             if key != "hydra"
         }
@@ -85,7 +87,7 @@ def _single_point(args: list[str]) -> list[str]:
 @pytest.mark.parametrize("doc, args", commands("recipes/esr_o2o.py"), ids=lambda x: x if isinstance(x, str) else "")
 def test_documented_training_commands_compose_to_a_valid_config(doc, args):
     config = _composed(REPO / "recipes" / "config", "esr_o2o", _single_point(args))
-    check_config(config)
+    check_config(run_settings(config))
 
 
 @pytest.mark.parametrize(
@@ -114,4 +116,4 @@ def test_the_readmes_collect_command_is_the_one_a_run_prints():
         "recipes/collect_dataset.py"
     ) if doc.startswith("README") and "env=quadruped" in args)  # fmt: skip
     config = _composed(REPO / "recipes" / "config", "esr_o2o", ["env=quadruped", "scale=small"])
-    assert shown == collect_command(get_task_pair("quadruped"), config["dataset"])
+    assert shown == collect_command(get_task_pair("quadruped"), run_settings(config).dataset)

@@ -2,7 +2,7 @@
 # python recipes/esr_o2o.py -m experiment=<grid> [hydra/launcher=local|slurm]
 # Offline pre-training on M_i's dataset, then online fine-tuning on M_j.
 defaults:
-  - esr_o2o_schema              # the typed schema (torchrl_esr.train.schema): unknown keys and wrong types stop the run
+  - esr_o2o_schema              # the typed schema (torchrl_esr.config.schema): unknown keys, wrong types and choices stop the run
   - env: reacher
   - algo: esr
   - dataset: project

@@ -13,6 +13,7 @@ import torch
 from data_fakes import drop_checksums, make_episodes
 
 import torchrl_esr.data.project as project
+from torchrl_esr.config.schema import DatasetConfig, DatasetKind
 from torchrl_esr.data import DatasetError
 from torchrl_esr.data.collect import LEVELS, TD3Settings, dataset_id, write_levels
 from torchrl_esr.data.project import collection_lock, ensure_levels, offline_dataset
@@ -35,8 +36,9 @@ def fake_collect(family, task, frames, seed, root, *, version=0, namespace="esr"
     )
 
 
-def dataset_cfg(root, **overrides):
-    cfg = {
+def dataset_cfg(root, **overrides) -> DatasetConfig:
+    settings = {
+        "kind": DatasetKind.project,
         "namespace": "esr",
         "level": "expert",
         "source": None,
@@ -47,7 +49,7 @@ def dataset_cfg(root, **overrides):
         "collect": {},
         "drop_invalid": False,
     }
-    return {**cfg, **overrides}
+    return DatasetConfig(**{**settings, **overrides})
 
 
 def collections(root):
@@ -56,7 +58,7 @@ def collections(root):
 
 
 def load_in_child(cfg, barrier, results):
-    logging.getLogger(project.__name__).addHandler(logging.FileHandler(Path(cfg["root"]) / f"{os.getpid()}.log"))
+    logging.getLogger(project.__name__).addHandler(logging.FileHandler(Path(cfg.root) / f"{os.getpid()}.log"))
     barrier.wait()
     dataset = offline_dataset(cfg, PAIR)
     results.put((len(dataset), float(dataset.data["observation"].sum())))
@@ -146,7 +148,7 @@ def test_collected_datasets_record_their_env_specs(tmp_path, faked):
 
 
 def test_no_dataset_reads_nothing_and_normalises_nothing(tmp_path):
-    dataset = offline_dataset({**dataset_cfg(tmp_path), "kind": "none", "collect_if_missing": True}, PAIR)
+    dataset = offline_dataset(dataset_cfg(tmp_path, kind=DatasetKind.none, collect_if_missing=True), PAIR)
     assert len(dataset) == 0 and dataset.dataset_id == "none"
     assert (dataset.obs_dim, dataset.action_dim) == (6, 2)  # the reacher's specs
     obs = torch.randn(4, 6)
@@ -160,20 +162,20 @@ def test_the_printed_collect_command_collects_what_the_run_then_reads(scale, pai
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    import torchrl_esr.train  # noqa: F401  (registers the recipe's config schema)
+    from torchrl_esr.config import plain_config, run_settings
     from torchrl_esr.data.project import collect_command, collection_kwargs
 
     recipes = Path(__file__).resolve().parents[2] / "recipes"
     with initialize_config_dir(config_dir=str(recipes / "config"), version_base="1.3"):
-        run = OmegaConf.to_container(compose("esr_o2o", [f"env={pair}", f"scale={scale}"]), resolve=True)["dataset"]
+        run = run_settings(plain_config(compose("esr_o2o", [f"env={pair}", f"scale={scale}"]))).dataset
     command = collect_command(get_task_pair(pair), run)
     assert command.startswith(f"python recipes/collect_dataset.py env={pair} ")
     with initialize_config_dir(config_dir=str(recipes / "collect_config"), version_base="1.3"):
         collect = OmegaConf.to_container(compose("collect", command.split()[2:]), resolve=True)
     assert (collect["frames"], collect["seed"], collect["namespace"]) == (
-        run["collect_frames"], run["collect_seed"], run["namespace"]
+        run.collect_frames, run.collect_seed, run.namespace
     )  # fmt: skip
-    wanted = collection_kwargs(get_task_pair(pair).family, run["collect"])
+    wanted = collection_kwargs(get_task_pair(pair).family, run.collect)
     if pair == "metaworld_drawer":
         assert set(wanted) <= set(collect["metaworld"])  # the scales' TD3 settings are DMC's
     else:
@@ -185,9 +187,8 @@ def test_an_existing_dataset_is_read_without_a_lock_and_one_of_another_scale_is_
     import shutil
 
     from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
 
-    import torchrl_esr.train  # noqa: F401  (registers the recipe's config schema)
+    from torchrl_esr.config import plain_config, run_settings
 
     committed = Path(__file__).resolve().parents[2] / "benchmarks" / "datasets" / "esr-small"
     shutil.copytree(committed / "reacher-top_left", tmp_path / "esr-small" / "reacher-top_left")
@@ -196,7 +197,7 @@ def test_an_existing_dataset_is_read_without_a_lock_and_one_of_another_scale_is_
     def dataset_of(*overrides):
         with initialize_config_dir(config_dir=str(recipes / "config"), version_base="1.3"):
             config = compose("esr_o2o", [f"dataset.root={tmp_path}", "dataset.collect_if_missing=true", *overrides])
-        return OmegaConf.to_container(config, resolve=True)["dataset"]
+        return run_settings(plain_config(config)).dataset
 
     assert len(offline_dataset(dataset_of("scale=small"), PAIR)) == 8000  # its own scale's settings
     with pytest.raises(DatasetError, match=r"dataset=minari dataset.source=esr-small/reacher-top_left/medium-replay"):

@@ -12,19 +12,18 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
+from recipe_config import settings
 
+from torchrl_esr.config import check_config
 from torchrl_esr.data import DatasetError, write_dataset
 from torchrl_esr.data.collect import TD3Settings, random_transitions
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.report import read_scalars
 from torchrl_esr.train.builders import offline_dataset
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
-from torchrl_esr.train.config import check_config
 from torchrl_esr.train.pretrained import read_pretrained
 
 REPO = Path(__file__).resolve().parents[2]
-CONFIG_DIR = str(REPO / "recipes" / "config")
 TINY = ["scale=tiny", "pretrain.steps=40", "progress=false", "threads=1"]  # tiny: 1 update per 10 frames online
 
 
@@ -284,14 +283,6 @@ def test_antmaze_pair_on_a_generated_d4rl_file(tmp_path):
 
 
 # ------------------------------------------------------------------ bad configs
-def composed(*overrides):
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose(config_name="esr_o2o", overrides=list(overrides))
-    from omegaconf import OmegaConf
-
-    return OmegaConf.to_container(cfg, resolve=True) if "hydra" not in cfg else OmegaConf.to_container(cfg)
-
-
 def test_sac_from_scratch_runs_without_a_dataset(tmp_path):
     run_dir = tmp_path / "run"
     run_recipe(
@@ -320,17 +311,17 @@ def test_unknown_env_is_a_clear_command_line_error(tmp_path):
     ],
 )
 def test_invalid_settings_stop_at_start_up(override, message):
-    config = composed(override)
+    run = settings(override)
     if message is None:  # relabelling is fine for the DMC reacher pair
-        assert check_config(config).name == "reacher"
+        assert check_config(run).name == "reacher"
         return
     with pytest.raises(ConfigError, match=message):
-        check_config(config)
+        check_config(run)
 
 
 def test_relabeling_needs_physics():
     with pytest.raises(ConfigError, match="relabeled needs DMC physics"):
-        check_config(composed("env=metaworld_drawer", "finetune.data=relabeled"))
+        check_config(settings("env=metaworld_drawer", "finetune.data=relabeled"))
 
 
 def test_a_bad_setting_prints_its_message_alone_and_a_failed_start_leaves_no_folders(tmp_path):
@@ -351,8 +342,8 @@ def test_a_bad_setting_prints_its_message_alone_and_a_failed_start_leaves_no_fol
 def test_the_recipe_checks_its_settings_before_loading_torch():
     script = (
         "import runpy, sys; runpy.run_path('recipes/esr_o2o.py', run_name='recipe');"
-        "from torchrl_esr.train.config import check_config; from torchrl_esr.train.run import open_run;"
-        "import torchrl_esr.train.schema, torchrl_esr.data.names;"
+        "from torchrl_esr.config import check_config, run_settings; from torchrl_esr.train.run import open_run;"
+        "import torchrl_esr.config.checks, torchrl_esr.config.schema, torchrl_esr.data.names;"
         "heavy = [m for m in ('torch', 'torchrl', 'dm_control', 'matplotlib', 'gymnasium') if m in sys.modules];"
         "assert not heavy, heavy"
     )
@@ -361,28 +352,28 @@ def test_the_recipe_checks_its_settings_before_loading_torch():
 
 
 def test_missing_dataset_names_the_command_that_makes_it(tmp_path):
-    config = composed(f"dataset.root={tmp_path}", "dataset.collect_if_missing=false")
+    run = settings(f"dataset.root={tmp_path}", "dataset.collect_if_missing=false")
     with pytest.raises(DatasetError, match="python recipes/collect_dataset.py env=reacher"):
-        offline_dataset(config["dataset"], check_config(config))
+        offline_dataset(run.dataset, check_config(run))
     assert not any(tmp_path.iterdir())  # nothing was written
 
 
 def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
     pytest.importorskip("metaworld")
     write_dataset("esr/other/data-v0", random_transitions("metaworld", "drawer-close", 1), root=tmp_path)
-    config = composed(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
+    run = settings(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
     with pytest.raises(DatasetError, match="39.*6|6.*39"):
-        offline_dataset(config["dataset"], check_config(config))
+        offline_dataset(run.dataset, check_config(run))
 
 
 def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
-    config = composed(f"dataset.root={tmp_path}")
-    collect = config["dataset"]
+    run = settings(f"dataset.root={tmp_path}")
+    collect = run.dataset
     metadata = {
         "algorithm": "td3",
         "seed": 0,
-        "frames": collect["collect_frames"],
-        "td3": asdict(TD3Settings(**collect["collect"]["td3"])),
+        "frames": collect.collect_frames,
+        "td3": asdict(TD3Settings(**collect.collect["td3"])),
     }
     write_dataset(
         "esr-demo/reacher-top_left/medium-replay-v0",
@@ -390,16 +381,16 @@ def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
         root=tmp_path,
         metadata=metadata,
     )
-    assert offline_dataset(config["dataset"], check_config(config)).data.shape[0] == 1000
+    assert offline_dataset(run.dataset, check_config(run)).data.shape[0] == 1000
 
-    more_frames = composed(f"dataset.root={tmp_path}", f"dataset.collect_frames={collect['collect_frames'] + 1000}")
+    more_frames = settings(f"dataset.root={tmp_path}", f"dataset.collect_frames={collect.collect_frames + 1000}")
     with pytest.raises(
         DatasetError, match=r"frames: dataset 6000, config 7000.*set dataset.collect_frames.*dataset.namespace="
     ):
-        offline_dataset(more_frames["dataset"], check_config(more_frames))
-    wider = composed(f"dataset.root={tmp_path}", "dataset.collect.td3.hidden=512")
+        offline_dataset(more_frames.dataset, check_config(more_frames))
+    wider = settings(f"dataset.root={tmp_path}", "dataset.collect.td3.hidden=512")
     with pytest.raises(DatasetError, match=r"td3.hidden: dataset 128, config 512"):
-        offline_dataset(wider["dataset"], check_config(wider))
+        offline_dataset(wider.dataset, check_config(wider))
 
 
 def test_a_new_run_never_overwrites_an_old_one(minari_root, tmp_path):
@@ -420,14 +411,14 @@ ALGO_CONFIGS = sorted(p.stem for p in (REPO / "recipes" / "config" / "algo").glo
 def test_every_algo_config_builds_its_agent(algo):
     from torchrl_esr.train.builders import make_agent
 
-    config = composed(
+    run = settings(
         f"algo={algo}",
         "network.num_members=2",
         "network.sf_cells=[8]",
         "network.head_cells=[8]",
         "network.actor_cells=[8]",
     )
-    agent = make_agent(config["algo"], config["network"], check_config(config))
+    agent = make_agent(run.algo, run.network, check_config(run))
     assert agent.policy is not None
     if algo.startswith("esr"):
         heads = {"esr_vanilla": 2}.get(algo, {"esr_n2": 2, "esr_n4": 4, "esr_n6": 6, "esr_n8": 8}.get(algo, 2))

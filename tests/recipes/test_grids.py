@@ -22,6 +22,7 @@ from hydra.core.override_parser.types import Override
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from torchrl_esr.config import check_config, plain_config, run_settings
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
@@ -36,7 +37,6 @@ from torchrl_esr.grid_launch import (
 from torchrl_esr.report.archive import restore_finished_runs
 from torchrl_esr.report.sweep import scan_sweep
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
-from torchrl_esr.train.config import check_config
 from torchrl_esr.train.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 from torchrl_esr.train.shared_pretraining import pretraining_key
 
@@ -165,14 +165,14 @@ def test_every_grid_point_passes_the_start_up_checks(experiment):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         for point in itertools.product(*axes):
             overrides = [*as_strings(experiment, list(point)), "shared_pretraining=null"]  # a Hydra path otherwise
-            check_config(OmegaConf.to_container(compose(config_name="esr_o2o", overrides=overrides), resolve=True))
+            check_config(run_settings(plain_config(compose(config_name="esr_o2o", overrides=overrides))))
 
 
 def resolved(experiment: str, *overrides: str) -> dict:
     """A grid point's config as its run saves it (the share's folder, a Hydra path, set by hand)."""
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         cfg = compose(config_name="esr_o2o", overrides=[f"experiment={experiment}", "shared_pretraining=x", *overrides])
-    return OmegaConf.to_container(cfg, resolve=True)
+    return plain_config(cfg)
 
 
 @pytest.mark.parametrize("env", ["reacher", "reacher_br_tr"])

@@ -103,6 +103,7 @@ def _run(algo, env, seed, *, offline, online):
     """A ``summary.json`` as :func:`~torchrl_esr.train.summary.run_summary` writes it, from final evaluations."""
     from types import SimpleNamespace
 
+    from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, FinetuneData, RunConfig
     from torchrl_esr.envs import get_task_pair
     from torchrl_esr.train.loop import Progress
     from torchrl_esr.train.summary import run_summary
@@ -114,8 +115,10 @@ def _run(algo, env, seed, *, offline, online):
     progress = Progress(
         offline_evals=[[100, offline]] if offline else [], online_evals=[[200, online]], process_seconds=1.0
     )
-    config = {"algo": {"name": algo}, "seed": seed, "finetune": {"data": "auto"}}
-    return run_summary(config, get_task_pair(env), Dataset(dataset_id="d", source="s"), progress)
+    settings = RunConfig(
+        algo=AlgoConfig(name=algo), seed=seed, scale_name="small", finetune=FinetuneConfig(data=FinetuneData.auto)
+    )
+    return run_summary(settings, get_task_pair(env), Dataset(dataset_id="d", source="s"), progress)
 
 
 def test_run_summary_reports_return_next_to_success():

@@ -15,6 +15,7 @@ import pytest
 import yaml
 
 import torchrl_esr.report.sweep as sweep_module
+from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, FinetuneData, RunConfig
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
 from torchrl_esr.grid_launch import HASH_PREFIX
@@ -77,7 +78,10 @@ def summary(algo: str, seed: int, offline: float | None, curve: list[float], env
         online_evals=[[step, {"return": value, "return_std": 0.0}] for step, value in zip(STEPS, curve)],
     )
     dataset = FakeDataset(f"esr/reacher-top_left/{LEVEL}-v0", "minari")
-    return run_summary(config(algo, seed, env), get_task_pair(env), dataset, progress)
+    settings = RunConfig(
+        algo=AlgoConfig(name=algo), seed=seed, scale_name="small", finetune=FinetuneConfig(data=FinetuneData.online)
+    )  # what run_summary reads, as config() has it
+    return run_summary(settings, get_task_pair(env), dataset, progress)
 
 
 def write_job(

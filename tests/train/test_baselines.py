@@ -1,14 +1,14 @@
 """Agent-level tests of the baselines: each builder trains the right parameters, and each
 method's switch to online does what docs/method.md section 5 says."""
 
-from pathlib import Path
+import dataclasses
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from recipe_config import settings
 from tensordict import TensorDict
 
+from torchrl_esr.config.schema import AlgoConfig, FinetuneMode, NetworkConfig
 from torchrl_esr.data import (
     OfflineDataset,
     make_finetune_buffer,
@@ -21,17 +21,13 @@ from torchrl_esr.objectives.proto import LinearAnneal
 from torchrl_esr.train.baselines import BUILDERS, BalancedReplay, CalQLFinetuneBuffer
 from torchrl_esr.train.registry import AGENTS
 
-REPO = Path(__file__).resolve().parents[2]
 OBS, ACT = 4, 2
-NETWORK = {"num_members": 2, "sf_cells": [8], "head_cells": [8], "actor_cells": [8], "critic_cells": [8]}
+NETWORK = NetworkConfig(num_members=2, sf_cells=[8], head_cells=[8], actor_cells=[8], critic_cells=[8])
 
 
-def algo_config(name: str, **overrides) -> dict:
-    """``recipes/config/algo/<name>.yaml`` as the recipe resolves it (env = reacher)."""
-    with initialize_config_dir(str(REPO / "recipes" / "config"), version_base="1.3"):
-        cfg = compose("esr_o2o", overrides=[f"algo={name}"])
-    algo = OmegaConf.to_container(cfg.algo, resolve=True)
-    return {**algo, **overrides}
+def algo_config(name: str, **overrides) -> AlgoConfig:
+    """``recipes/config/algo/<name>.yaml`` as the recipe resolves it (env = reacher), typed."""
+    return dataclasses.replace(settings(f"algo={name}").algo, **overrides)
 
 
 def make_agent(name: str, **overrides):
@@ -116,15 +112,15 @@ def test_update_trains_exactly_the_method_networks_and_returns_finite_losses(nam
 def test_every_baseline_is_registered_with_its_config():
     assert set(BUILDERS) == {"iql", "cql", "td3bc", "awac", "calql", "pex", "proto", "off2on", "rlpd", "sac"}
     for name in BUILDERS:
-        assert AGENTS[name] is BUILDERS[name] and algo_config(name)["name"] == name
+        assert AGENTS[name] is BUILDERS[name] and algo_config(name).name == name
 
 
 # ---------------------------------------------------------------------------- no pre-training
 def test_sac_and_rlpd_skip_pretraining_and_rlpd_has_layer_norm_critics_and_symmetric_data():
     sac, rlpd = make_agent("sac"), AGENTS["rlpd"](algo_config("rlpd"), NETWORK, OBS, ACT, compile=False)
     assert sac.pretrains is False and rlpd.pretrains is False
-    assert algo_config("sac")["finetune_data"] == "online" and algo_config("sac")["random_frames"] == 5000
-    assert algo_config("rlpd")["finetune_data"] == "symmetric"
+    assert algo_config("sac").finetune_data is FinetuneMode.online and algo_config("sac").random_frames == 5000
+    assert algo_config("rlpd").finetune_data is FinetuneMode.symmetric
     assert rlpd.loss.num_qvalue_nets == 10 and rlpd.loss.sub_sample_len == 2
     assert rlpd.loss.qvalue_network_params.batch_size == (10,)  # ten stacked critics
     assert any(isinstance(m, torch.nn.LayerNorm) for m in rlpd.loss.qvalue_network.modules())
@@ -278,12 +274,6 @@ def test_off2on_updates_priorities_of_the_sampled_rows():
     assert (priorities[untouched] == 1).all()
 
 
-def composed(*overrides) -> dict:
-    with initialize_config_dir(str(REPO / "recipes" / "config"), version_base="1.3"):
-        cfg = compose("esr_o2o", overrides=list(overrides))
-    return OmegaConf.to_container(cfg, resolve=True)
-
-
 @pytest.mark.parametrize(
     "algo, key, locomotion, antmaze",
     [
@@ -297,8 +287,8 @@ def composed(*overrides) -> dict:
 )
 def test_baseline_settings_follow_the_env_family(algo, key, locomotion, antmaze):
     for env in ("reacher", "walker_run_jump", "metaworld_drawer"):
-        assert composed(f"algo={algo}", f"env={env}")["algo"][key] == locomotion
-    assert composed(f"algo={algo}", "env=antmaze_umaze")["algo"][key] == antmaze
+        assert getattr(settings(f"algo={algo}", f"env={env}").algo, key) == locomotion
+    assert getattr(settings(f"algo={algo}", "env=antmaze_umaze").algo, key) == antmaze
 
 
 @pytest.mark.parametrize(
@@ -307,32 +297,31 @@ def test_baseline_settings_follow_the_env_family(algo, key, locomotion, antmaze)
     + [(algo, 500_000) for algo in ("awac", "pex", "proto", "off2on")],
 )
 def test_paper_scale_pretrains_each_algorithm_for_its_source_budget(algo, steps):
-    config = composed(f"algo={algo}", "scale=paper")
-    assert config["pretrain"]["steps"] == steps
-    assert (config["pretrain"]["eval_every"], config["finetune"]["eval_every"]) == (50_000, 10_000)
-    assert (config["finetune"]["frames"], config["eval"]["episodes"]) == (250_000, 10)
+    run = settings(f"algo={algo}", "scale=paper")
+    assert run.pretrain.steps == steps
+    assert (run.pretrain.eval_every, run.finetune.eval_every) == (50_000, 10_000)
+    assert (run.finetune.frames, run.eval.episodes) == (250_000, 10)
 
 
 def test_paper_scale_gives_esr_author_the_authors_code_budget():
-    config = composed("algo=esr", "algo.name=esr_author", "scale=paper")
-    assert (config["pretrain"]["steps"], config["pretrain"]["eval_every"]) == (500_000, 5_000)
-    assert (config["finetune"]["eval_every"], config["eval"]["episodes"]) == (5_000, 10)
+    run = settings("algo=esr", "algo.name=esr_author", "scale=paper")
+    assert (run.pretrain.steps, run.pretrain.eval_every) == (500_000, 5_000)
+    assert (run.finetune.eval_every, run.eval.episodes) == (5_000, 10)
 
 
 @pytest.mark.parametrize("scale, steps, eval_every", [("demo", 3000, 1500), ("small", 4000, 2000)])
 @pytest.mark.parametrize("algo", ["esr", "pex", "awac"])
 def test_demo_and_small_budgets_do_not_depend_on_the_algorithm(scale, steps, eval_every, algo):
-    config = composed(f"algo={algo}", f"scale={scale}")
-    assert (config["pretrain"]["steps"], config["pretrain"]["eval_every"]) == (steps, eval_every)
-    assert config["paper_budget"] is None
+    run = settings(f"algo={algo}", f"scale={scale}")
+    assert (run.pretrain.steps, run.pretrain.eval_every) == (steps, eval_every)
+    assert run.paper_budget is None
 
 
 def test_esr_behaviour_cloning_is_off_in_fine_tuning():
     from torchrl_esr.envs import get_task_pair
     from torchrl_esr.train.builders import make_agent as make_recipe_agent
 
-    config = composed("algo=esr", "env=antmaze_umaze")
-    agent = make_recipe_agent(config["algo"], NETWORK, get_task_pair("antmaze_umaze"))
+    agent = make_recipe_agent(settings("algo=esr", "env=antmaze_umaze").algo, NETWORK, get_task_pair("antmaze_umaze"))
     assert agent.loss.bc_coef == 2.5  # the paper's AntMaze BC, pre-training
     agent.start_finetuning()
     assert agent.loss.bc_coef == 0.0

@@ -13,7 +13,7 @@ from torchrl.envs import GymEnv, RewardSum, TransformedEnv
 from torchrl_esr.data import make_online_buffer
 from torchrl_esr.train.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.train.loop import Progress, finetune, pretrain
-from torchrl_esr.train.pipeline import Buffers, OfflineToOnline, Schedule
+from torchrl_esr.train.pipeline import Buffers, OfflineToOnline, Schedule, TaskEnvs
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
 EPISODE = 200  # Pendulum-v1's time limit
@@ -101,11 +101,17 @@ def run_pipeline(tmp_path, agent, *, resume=False, pretrained=None, stop=NEVER_S
     online = make_online_buffer(10_000, 8)
     saved = []
     trainer = OfflineToOnline(
-        agent, Buffers(offline=type("Offline", (), {"sample": lambda self: None})(), online=online, finetune=online),
-        pendulum, rec.evaluate, rec.evaluate, schedule, tmp_path, 0,
-        save_pretrained=saved.append, load_pretrained=lambda path: saved.append(("loaded", path)),
-        show_progress=False, process_started=time.perf_counter() if started is None else started,
-    )  # fmt: skip
+        agent=agent,
+        buffers=Buffers(offline=type("Offline", (), {"sample": lambda self: None})(), online=online, finetune=online),
+        envs=TaskEnvs(make_online_env=pendulum, evaluate_offline=rec.evaluate, evaluate_online=rec.evaluate),
+        schedule=schedule,
+        run_dir=tmp_path,
+        seed=0,
+        save_pretrained=saved.append,
+        load_pretrained=lambda path: saved.append(("loaded", path)),
+        show_progress=False,
+        process_started=time.perf_counter() if started is None else started,
+    )
     return trainer.run(resume=resume, pretrained=pretrained, stop=stop), saved, rec
 
 

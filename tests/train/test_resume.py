@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
+from torchrl_esr.config import plain_config
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.run import _resumed_config
 from torchrl_esr.train.run_dir import RunDirectory
@@ -23,13 +23,13 @@ def started(tmp_path):
 
         def resume(*given):
             given = [f"run_dir={run_dir}", *given]
-            config = OmegaConf.to_container(compose(config_name="esr_o2o", overrides=given), resolve=True)
+            config = plain_config(compose(config_name="esr_o2o", overrides=given))
             return RunDirectory.open(
                 run_dir, config, resume=config["resume"], overrides=given,
                 resumed_config=_resumed_config(config, given, "esr_o2o"),
             )  # fmt: skip
 
-        config = OmegaConf.to_container(compose(config_name="esr_o2o", overrides=first), resolve=True)
+        config = plain_config(compose(config_name="esr_o2o", overrides=first))
         with RunDirectory.open(run_dir, config, resume=False, overrides=first) as run:
             run.begin()
         yield run_dir, resume

@@ -6,8 +6,8 @@ import threading
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
+from torchrl_esr.config import plain_config
 from torchrl_esr.train.shared_pretraining import SharedPretraining, pretraining_env_settings, pretraining_key
 
 CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "recipes" / "config")
@@ -16,7 +16,7 @@ CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "recipes" / "config")
 def composed(*overrides: str) -> dict:
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = compose("esr_o2o", overrides=["scale=small", *overrides])
-    return OmegaConf.to_container(cfg, resolve=True)
+    return plain_config(cfg)
 
 
 def test_runs_that_differ_only_online_share_a_key_and_others_do_not():

@@ -29,8 +29,9 @@ from typing import TYPE_CHECKING
 
 from filelock import FileLock, Timeout
 
+from torchrl_esr.config.schema import DatasetConfig, DatasetKind
 from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id, project_level
-from torchrl_esr.data.dataset import NO_DATASET, OfflineDataset, load_dataset
+from torchrl_esr.data.dataset import OfflineDataset, load_dataset
 from torchrl_esr.data.errors import DatasetError
 from torchrl_esr.data.minari_io import minari_dataset_dir, minari_root
 
@@ -123,35 +124,35 @@ def collection_kwargs(family: str, collect: Mapping | None) -> dict:
     return {key: value for key, value in (collect or {}).items() if key not in other}
 
 
-def collect_command(pair: TaskPair, dataset_cfg: Mapping) -> str:
-    """The ``recipes/collect_dataset.py`` command that writes the project dataset ``dataset_cfg`` asks for,
+def collect_command(pair: TaskPair, dataset: DatasetConfig) -> str:
+    """The ``recipes/collect_dataset.py`` command that writes the project dataset ``dataset`` asks for,
     with every collection setting the recipe checks on reading it (frames, seed, TD3 settings).
 
     Examples:
         >>> from torchrl_esr.envs import get_task_pair
-        >>> cfg = {"level": "medium-replay", "namespace": "esr-small", "collect_frames": 20000, "collect_seed": 0,
-        ...        "collect": {"td3": {"hidden": 256, "lr": 3.0e-4}}}
-        >>> print(collect_command(get_task_pair("quadruped"), cfg))
+        >>> dataset = DatasetConfig(level="medium-replay", namespace="esr-small", collect_frames=20000, collect_seed=0,
+        ...                         collect={"td3": {"hidden": 256, "lr": 3.0e-4}})
+        >>> print(collect_command(get_task_pair("quadruped"), dataset))
         python recipes/collect_dataset.py env=quadruped level=medium-replay frames=20000 seed=0 namespace=esr-small
         dmc.td3.hidden=256 dmc.td3.lr=0.0003
     """
     group = "metaworld" if pair.family == "metaworld" else "dmc"
     args = [
         f"env={pair.name}",
-        f"level={project_level(pair.family, dataset_cfg['level'])}",
-        f"frames={dataset_cfg['collect_frames']}",
-        f"seed={dataset_cfg.get('collect_seed', 0)}",
-        f"namespace={dataset_cfg.get('namespace', 'esr')}",
+        f"level={project_level(pair.family, dataset.level)}",
+        f"frames={dataset.collect_frames}",
+        f"seed={dataset.collect_seed}",
+        f"namespace={dataset.namespace}",
     ]
-    if dataset_cfg.get("root"):
-        args.append(f"root={dataset_cfg['root']}")
-    collect = collection_kwargs(pair.family, dataset_cfg.get("collect"))
+    if dataset.root:
+        args.append(f"root={dataset.root}")
+    collect = collection_kwargs(pair.family, dataset.collect)
     args += [f"{group}.td3.{key}={value}" for key, value in (collect.pop("td3", None) or {}).items()]
     args += [f"{group}.{key}={value}" for key, value in collect.items()]
     return "python recipes/collect_dataset.py " + " ".join(args)
 
 
-def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, *, progress: bool = True) -> OfflineDataset:
+def offline_dataset(settings: DatasetConfig, pair: TaskPair, *, progress: bool = True) -> OfflineDataset:
     """Load M_i's dataset, collecting it first when missing and ``collect_if_missing`` is set
     (``progress``: with a progress bar).
 
@@ -162,25 +163,23 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, *, progress: bool = Tr
     from torchrl_esr.envs import env_dims
 
     obs_dim, action_dim = env_dims(pair.family)
-    if dataset_cfg.get("kind") == NO_DATASET:
+    if settings.kind is DatasetKind.none:
         return OfflineDataset.empty(obs_dim, action_dim)
-    namespace = dataset_cfg.get("namespace", "esr")
-    root = dataset_cfg.get("root")
-    is_project_id = not dataset_cfg.get("source")
+    namespace, root = settings.namespace, settings.root
+    is_project_id = not settings.source
     if is_project_id:
-        level = project_level(pair.family, dataset_cfg["level"])
+        level = project_level(pair.family, settings.level)
         source = dataset_id(pair.family, pair.offline_task, level, namespace=namespace)
-        seed = dataset_cfg.get("collect_seed", 0)
-        if dataset_cfg.get("collect_if_missing"):
-            collect = collection_kwargs(pair.family, dataset_cfg.get("collect"))
+        if settings.collect_if_missing:
+            collect = collection_kwargs(pair.family, settings.collect)
             if "td3" in collect:
                 collect["settings"] = TD3Settings(**collect.pop("td3"))
             ensure_levels(
                 pair.family,
                 pair.offline_task,
                 [level],
-                dataset_cfg["collect_frames"],
-                seed,
+                settings.collect_frames,
+                settings.collect_seed,
                 root,
                 namespace=namespace,
                 progress=progress,
@@ -194,26 +193,26 @@ def offline_dataset(dataset_cfg: Mapping, pair: TaskPair, *, progress: bool = Tr
             if not minari_dataset_dir(source, root).exists():
                 raise DatasetError(
                     f"The offline dataset {source} does not exist under {minari_dataset_dir(source, root).parent}. "
-                    f"Make it with\n    {collect_command(pair, dataset_cfg)}\nor rerun with "
+                    f"Make it with\n    {collect_command(pair, settings)}\nor rerun with "
                     'dataset.collect_if_missing=true to collect it first (README, "Data", gives the times), or '
                     "point dataset.source at a UTDS folder, a D4RL .hdf5 file or a Minari id."
                 )
     else:
-        source = dataset_cfg["source"]
+        source = settings.source
     dataset = load_dataset(
         source,
         root=root,
         expected_obs_dim=obs_dim,
         expected_action_dim=action_dim,
-        drop_invalid=dataset_cfg.get("drop_invalid", False),
+        drop_invalid=settings.drop_invalid,
         require_checksums=is_project_id,
     )
     if is_project_id:
-        _check_collection_settings(dataset, dataset_cfg)
+        _check_collection_settings(dataset, settings)
     return dataset
 
 
-def _check_collection_settings(dataset: OfflineDataset, dataset_cfg: Mapping) -> None:
+def _check_collection_settings(dataset: OfflineDataset, settings: DatasetConfig) -> None:
     """Refuse a project dataset collected with another seed, other frames or TD3 settings than asked for.
 
     The dataset id does not encode the collection seed or budget, so without this check a
@@ -223,12 +222,12 @@ def _check_collection_settings(dataset: OfflineDataset, dataset_cfg: Mapping) ->
     algorithm = dataset.metadata.get("algorithm")
     if algorithm not in ("td3", "scripted"):
         return
-    wanted = {"seed": dataset_cfg.get("collect_seed", 0)}
+    wanted = {"seed": settings.collect_seed}
     stored = {"seed": dataset.metadata.get("seed")}
     if algorithm == "td3":
-        td3 = (dataset_cfg.get("collect") or {}).get("td3") or {}
+        td3 = settings.collect.get("td3") or {}
         wanted |= {
-            "frames": dataset_cfg["collect_frames"],
+            "frames": settings.collect_frames,
             **{f"td3.{k}": v for k, v in dataclasses.asdict(TD3Settings(**td3)).items()},
         }
         stored |= {
@@ -241,7 +240,7 @@ def _check_collection_settings(dataset: OfflineDataset, dataset_cfg: Mapping) ->
         if stored.get(key) != value
     ]
     if differences:
-        root = dataset_cfg.get("root")
+        root = settings.root
         raise DatasetError(
             f"The dataset {dataset.dataset_id} was collected with other settings than this config asks for "
             f"({'; '.join(differences)}). Fix: to train on it as it is (e.g. a dataset of another scale), read "

@@ -1,11 +1,11 @@
 """The offline -> online pipeline, its learners, checkpoints and run folders.
 
-Importing it registers the recipe's config schema with Hydra (:mod:`torchrl_esr.train.schema`,
-light); the names below load on first use (:mod:`torchrl_esr._lazy`).
+Importing it registers the recipe's config schema with Hydra (:mod:`torchrl_esr.config`, light);
+the names below load on first use (:mod:`torchrl_esr._lazy`).
 """
 
+import torchrl_esr.config  # noqa: F401  (registers the config schema with Hydra)
 from torchrl_esr._lazy import lazy_package
-from torchrl_esr.train import schema  # noqa: F401  (registers the config schema with Hydra)
 
 _EXPORTS = {
     "Agent": "torchrl_esr.train.agent",
@@ -16,7 +16,6 @@ _EXPORTS = {
     "LossAgent": "torchrl_esr.train.agent",
     "OfflineToOnline": "torchrl_esr.train.pipeline",
     "Progress": "torchrl_esr.train.loop",
-    "RunConfig": "torchrl_esr.train.schema",
     "Schedule": "torchrl_esr.train.pipeline",
     "evaluate": "torchrl_esr.train.evaluate",
     "finetune": "torchrl_esr.train.loop",

@@ -8,7 +8,6 @@ name what a checkpoint must hold.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Protocol
 
 import torch
@@ -17,6 +16,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.objectives import LossModule
 
+from torchrl_esr.config.schema import ESRConfig, NetworkConfig
 from torchrl_esr.modules import ESRNetworks, make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss, OptimisticESRLoss
 
@@ -316,7 +316,9 @@ class ESRAgent(LossAgent):
             self.optimizer.state.pop(parameter, None)  # a carried optimiser forgets what was reset
 
 
-def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> ESRAgent:
+def build_esr_agent(
+    algo: ESRConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool
+) -> ESRAgent:
     """The ESR-O2O learner of ``algo`` (``algo/esr*.yaml``) with ``network``'s widths.
 
     ``algo.head_layers`` (``null``: ``network.head_cells`` as given) gives the Q heads that many
@@ -327,45 +329,45 @@ def build_esr_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: i
     ``optimism_beta``, ``optimism_updates``) are off in ``algo/esr.yaml`` and on in the variants
     that set them.
     """
-    head_cells = network["head_cells"]
-    if algo["head_layers"] is not None:
-        head_cells = [head_cells[0]] * algo["head_layers"]
-    target_entropy = algo["target_entropy"]
+    head_cells = network.head_cells
+    if algo.head_layers is not None:
+        head_cells = [head_cells[0]] * algo.head_layers
     networks = make_esr_networks(
         *specs_from_dims(obs_dim, action_dim),
-        num_members=algo["num_members"],
-        ensemble=algo["ensemble"],
-        head=algo["head"],
-        feature=algo["feature"],
-        sf_cells=network["sf_cells"],
+        num_members=algo.num_members,
+        ensemble=algo.ensemble.value,
+        head=algo.head.value,
+        feature=algo.feature.value,
+        sf_cells=network.sf_cells,
         head_cells=head_cells,
-        actor_cells=network["actor_cells"],
-        sf_layer_norm=algo["sf_layer_norm"],
+        actor_cells=network.actor_cells,
+        sf_layer_norm=algo.sf_layer_norm,
     )
+    auto_half = algo.target_entropy == "auto_half"
     return ESRAgent(
         networks,
-        lr=algo["lr"],
-        tau=algo["tau"],
-        gamma=algo["gamma"],
+        lr=algo.lr,
+        tau=algo.tau,
+        gamma=algo.gamma,
         compile=compile,
-        sequential_updates=algo["sequential_updates"],
-        carry_optimizer_state=algo["carry_optimizer_state"],
-        target=algo["target"],
-        next_features_for_q=algo["next_features_for_q"],
-        term_reduction=algo["term_reduction"],
-        backup_entropy=algo["backup_entropy"],
-        sr_grad_from_q=algo["sr_grad_from_q"],
-        bc_coef=algo["bc_coef"],
-        alpha_init=algo["alpha_init"],
-        fixed_alpha=algo["fixed_alpha"],
-        target_entropy="auto" if target_entropy == "auto_half" else target_entropy,
-        target_entropy_scale=0.5 if target_entropy == "auto_half" else 1.0,
-        reset_alpha=algo["reset_alpha"],
-        reinit_actor=algo["reinit_actor"],
-        reinit_qvalue=algo["reinit_qvalue"],
-        finetune_sr=algo["finetune_sr"],
-        optimism_beta=algo["optimism_beta"],
-        optimism_updates=algo["optimism_updates"],
+        sequential_updates=algo.sequential_updates,
+        carry_optimizer_state=algo.carry_optimizer_state,
+        target=algo.target.value,
+        next_features_for_q=algo.next_features_for_q.value,
+        term_reduction=algo.term_reduction.value,
+        backup_entropy=algo.backup_entropy,
+        sr_grad_from_q=algo.sr_grad_from_q,
+        bc_coef=algo.bc_coef,
+        alpha_init=algo.alpha_init,
+        fixed_alpha=algo.fixed_alpha,
+        target_entropy="auto" if auto_half else algo.target_entropy,
+        target_entropy_scale=0.5 if auto_half else 1.0,
+        reset_alpha=algo.reset_alpha,
+        reinit_actor=algo.reinit_actor,
+        reinit_qvalue=algo.reinit_qvalue,
+        finetune_sr=algo.finetune_sr,
+        optimism_beta=algo.optimism_beta,
+        optimism_updates=algo.optimism_updates,
     )
 
 

@@ -1,19 +1,20 @@
 """Builders the recipes call: data, envs, agents, buffers, evaluation, logger.
 
-Each takes plain values or a config section and returns one thing; the recipe reads top
-to bottom as the experiment.
+Each takes plain values or a typed config section (:mod:`torchrl_esr.config.schema`) and
+returns one thing; the recipe reads top to bottom as the experiment.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
 from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
+from torchrl_esr.config.checks import resolve_finetune_data
+from torchrl_esr.config.schema import AlgoConfig, ExtraLogger, NetworkConfig, RunConfig
 from torchrl_esr.data import (
     OfflineDataset,
     make_finetune_buffer,
@@ -23,9 +24,8 @@ from torchrl_esr.data import (
 from torchrl_esr.data.project import offline_dataset  # noqa: F401  (recipes import it from here)
 from torchrl_esr.envs import TaskPair, env_dims, make_env
 from torchrl_esr.train.agent import Agent
-from torchrl_esr.train.config import resolve_finetune_data
 from torchrl_esr.train.evaluate import BatchedEvaluator, evaluate
-from torchrl_esr.train.pipeline import Buffers
+from torchrl_esr.train.pipeline import Buffers, TaskEnvs
 from torchrl_esr.train.registry import agent_builder
 
 
@@ -86,18 +86,6 @@ def evaluator(
     return run
 
 
-@dataclass(frozen=True)
-class TaskEnvs:
-    """The envs of a task pair, observations normalised like the offline data."""
-
-    make_online_env: Callable[[int], EnvBase]
-    """``segment -> env`` of M_j for collection (rewards shifted like the training data)"""
-    evaluate_offline: Callable[[Agent, int], dict[str, float]]
-    """``(agent, step) -> metrics`` on M_i"""
-    evaluate_online: Callable[[Agent, int], dict[str, float]]
-    """``(agent, frames) -> metrics`` on M_j"""
-
-
 def make_task_envs(
     pair: TaskPair, dataset: OfflineDataset, *, episodes: int, seed: int, reward_shift: float, device: str = "cpu"
 ) -> TaskEnvs:
@@ -123,18 +111,18 @@ def make_task_envs(
 
 
 # ---------------------------------------------------------------------------- agents
-def make_agent(algo: Mapping, network: Mapping, pair: TaskPair, *, compile: bool = False) -> Agent:
+def make_agent(algo: AlgoConfig, network: NetworkConfig, pair: TaskPair, *, compile: bool = False) -> Agent:
     """Build the learner ``algo.agent`` (``null``: ``algo.name``) with sizes from the pair's env specs.
 
     Variants of one method (the ESR ablations) share its ``agent`` and differ in settings.
     """
-    builder = agent_builder(algo["agent"] or algo["name"])
+    builder = agent_builder(algo.agent or algo.name)
     obs_dim, action_dim = env_dims(pair.family)
     return builder(algo, network, obs_dim, action_dim, compile=compile)
 
 
 def make_buffers(
-    agent: Agent, train_data: OfflineDataset, pair: TaskPair, config: Mapping, *, device: str = "cpu"
+    agent: Agent, train_data: OfflineDataset, pair: TaskPair, settings: RunConfig, *, device: str = "cpu"
 ) -> Buffers:
     """The offline, online and fine-tuning buffers of ``agent``.
 
@@ -142,15 +130,15 @@ def make_buffers(
     an agent whose batches need more than stored transitions (Cal-QL's Monte-Carlo
     returns, Off2On's balanced replay) wraps them in its ``prepare_buffers``.
     """
-    pretrain, finetune = config["pretrain"], config["finetune"]
-    offline = make_offline_buffer(train_data, pretrain["batch_size"], device=device)
-    online = make_online_buffer(finetune["buffer_size"], finetune["batch_size"], device=device)
-    mode = resolve_finetune_data(finetune["data"], pair, config["algo"]["finetune_data"])
+    finetune = settings.finetune
+    offline = make_offline_buffer(train_data, settings.pretrain.batch_size, device=device)
+    online = make_online_buffer(finetune.buffer_size, finetune.batch_size, device=device)
+    mode = resolve_finetune_data(finetune.data, pair, settings.algo.finetune_data).value
     mixed = make_finetune_buffer(
         mode,
         online,
         train_data,
-        batch_size=finetune["batch_size"],
+        batch_size=finetune.batch_size,
         relabel=(pair.family, pair.online_task) if mode == "relabeled" else None,
     )
     offline, mixed = agent.prepare_buffers(train_data, offline, mixed)
@@ -168,32 +156,33 @@ class FanOutLogger:
             logger.log_scalar(name, value, step=step)
 
 
-def run_name(config: Mapping) -> str:
+def run_name(settings: RunConfig) -> str:
     """The run's name in loggers: its grid point (env, algo, data level, seed)."""
-    level = (config.get("dataset") or {}).get("level")
-    parts = [config["env"]["name"], config["algo"]["name"], *([level] if level else []), f"seed{config['seed']}"]
+    level = settings.dataset.level
+    parts = [settings.env.name, settings.algo.name, *([level] if level else []), f"seed{settings.seed}"]
     return "-".join(parts)
 
 
-def make_logger(logger_cfg: Mapping, run_dir: Path, *, config: Mapping | None = None):
+def make_logger(settings: RunConfig, run_dir: Path, *, config: Mapping | None = None):
     """TorchRL's CSV logger under ``run_dir/logs`` (plots and summaries read it), plus
     ``logger.extra`` (``tensorboard`` or ``wandb``) when asked.
 
     The extra logger's experiment is named after the run's grid point (:func:`run_name`);
-    W&B also gets ``logger.project``, ``logger.group`` (default: the env pair) and the
-    resolved config.
+    W&B also gets ``logger.project``, ``logger.group`` (default: the env pair) and ``config``,
+    the resolved config in its plain form.
     """
     log_dir = str(run_dir / "logs")
     csv = get_logger("csv", logger_name=log_dir, experiment_name="metrics")
-    if not logger_cfg.get("extra"):
+    logger = settings.logger
+    if logger.extra is None:
         return csv
-    kwargs = dict(logger_cfg.get("kwargs") or {})
-    name = run_name(config) if config is not None else "metrics"
-    if logger_cfg["extra"] == "wandb":
-        kwargs.setdefault("project", logger_cfg.get("project") or "torchrl_esr")
-        kwargs.setdefault("group", logger_cfg.get("group") or (config["env"]["name"] if config else None))
+    kwargs = dict(logger.kwargs)
+    name = run_name(settings)
+    if logger.extra is ExtraLogger.wandb:
+        kwargs.setdefault("project", logger.project or "torchrl_esr")
+        kwargs.setdefault("group", logger.group or settings.env.name)
         kwargs.setdefault("config", dict(config) if config is not None else None)
         kwargs.setdefault("id", name)  # the same W&B run on every resume or requeue
         kwargs.setdefault("resume", "allow")
-    extra = get_logger(logger_cfg["extra"], logger_name=log_dir, experiment_name=name, **kwargs)
+    extra = get_logger(logger.extra.value, logger_name=log_dir, experiment_name=name, **kwargs)
     return FanOutLogger([csv, extra])

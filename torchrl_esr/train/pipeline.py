@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import Logger
 
+from torchrl_esr.config.schema import RunConfig
 from torchrl_esr.envs import TaskPair
 from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.allocator import keep_freed_memory
@@ -33,7 +34,7 @@ from torchrl_esr.train.seeding import seed_everything
 from torchrl_esr.train.shared_pretraining import SharedPretraining
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
-__all__ = ["Buffers", "OfflineToOnline", "Schedule"]
+__all__ = ["Buffers", "OfflineToOnline", "Schedule", "TaskEnvs"]
 
 FINETUNE_SEED_OFFSET = 1  # fine-tuning reseeds with seed + 1, so pretrained=... repeats a run's online phase
 
@@ -82,20 +83,20 @@ class Schedule:
     """online evaluation interval, in env steps"""
 
     @classmethod
-    def from_config(cls, config: Mapping, pair: TaskPair) -> Schedule:
-        pre, fine, algo = config["pretrain"], config["finetune"], config["algo"]
+    def from_settings(cls, settings: RunConfig, pair: TaskPair) -> Schedule:
+        pre, fine, algo = settings.pretrain, settings.finetune, settings.algo
         return cls(
-            pretrain_steps=pre["steps"],
-            pretrain_eval_every=pre["eval_every"],
-            pretrain_log_every=pre["log_every"],
-            pretrain_checkpoint_every=pre["checkpoint_every"],
-            finetune_frames=fine["frames"],
-            segment_frames=segment_frames(fine["segment_episodes"], pair.episode_length, fine["frames_per_batch"]),
-            frames_per_batch=fine["frames_per_batch"],
-            utd_ratio=fine["utd_ratio"],
-            random_frames=fine["random_frames"] if algo["random_frames"] is None else algo["random_frames"],
-            min_buffer=fine["batch_size"],
-            finetune_eval_every=fine["eval_every"],
+            pretrain_steps=pre.steps,
+            pretrain_eval_every=pre.eval_every,
+            pretrain_log_every=pre.log_every,
+            pretrain_checkpoint_every=pre.checkpoint_every,
+            finetune_frames=fine.frames,
+            segment_frames=segment_frames(fine.segment_episodes, pair.episode_length, fine.frames_per_batch),
+            frames_per_batch=fine.frames_per_batch,
+            utd_ratio=fine.utd_ratio,
+            random_frames=fine.random_frames if algo.random_frames is None else algo.random_frames,
+            min_buffer=fine.batch_size,
+            finetune_eval_every=fine.eval_every,
         )
 
 
@@ -111,16 +112,28 @@ class Buffers:
     """fine-tuning batches: ``extend(transitions)`` into ``online``, ``sample()`` (maybe mixed with offline data)"""
 
 
-@dataclass
+@dataclass(frozen=True)
+class TaskEnvs:
+    """The envs of a task pair, observations normalised like the offline data
+    (see :func:`torchrl_esr.train.builders.make_task_envs`)."""
+
+    make_online_env: Callable[[int], EnvBase]
+    """``segment -> env`` of M_j for collection (rewards shifted like the training data)"""
+    evaluate_offline: Evaluate
+    """``(agent, step) -> metrics`` on M_i"""
+    evaluate_online: Evaluate
+    """``(agent, frames) -> metrics`` on M_j"""
+
+
+@dataclass(kw_only=True)
 class OfflineToOnline:
-    """One run of ESR-O2O (or a baseline): pre-train, switch, fine-tune, with resume.
+    """One run of ESR-O2O (or a baseline): pre-train, switch, fine-tune, with resume. Its parts are
+    given by name.
 
     Args:
         agent: the learner.
         buffers: its replay buffers.
-        make_online_env: ``segment index -> env`` of M_j for collection.
-        evaluate_offline: ``(agent, step) -> metrics`` on M_i.
-        evaluate_online: ``(agent, frames) -> metrics`` on M_j.
+        envs: the collection env of M_j and the evaluations on M_i and M_j.
         schedule: budgets and cadences.
         run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``).
         seed: the run seed.
@@ -137,9 +150,7 @@ class OfflineToOnline:
 
     agent: Agent
     buffers: Buffers
-    make_online_env: Callable[[int], EnvBase]
-    evaluate_offline: Evaluate
-    evaluate_online: Evaluate
+    envs: TaskEnvs
     schedule: Schedule
     run_dir: Path
     seed: int
@@ -209,7 +220,7 @@ class OfflineToOnline:
             self.buffers.offline.sample,
             progress,
             steps=s.pretrain_steps,
-            evaluate=self.evaluate_offline,
+            evaluate=self.envs.evaluate_offline,
             eval_every=s.pretrain_eval_every,
             log_every=s.pretrain_log_every,
             checkpoint=lambda: self._checkpoint(progress),
@@ -233,7 +244,7 @@ class OfflineToOnline:
         s = self.schedule
         finetune(
             self.agent,
-            self.make_online_env,
+            self.envs.make_online_env,
             self.buffers.finetune,
             progress,
             frames=s.finetune_frames,
@@ -242,7 +253,7 @@ class OfflineToOnline:
             utd_ratio=s.utd_ratio,
             random_frames=s.random_frames,
             batch_size=s.min_buffer,
-            evaluate=self.evaluate_online,
+            evaluate=self.envs.evaluate_online,
             eval_every=s.finetune_eval_every,
             checkpoint=lambda: self._checkpoint(progress),
             logger=self.logger,

@@ -1,6 +1,8 @@
 """The table of learners: which builder makes each ``algo.agent`` name.
 
-A builder is ``(algo, network, obs_dim, action_dim, *, compile) -> Agent``. The table is
+A builder is ``(algo, network, obs_dim, action_dim, *, compile) -> Agent``, ``algo`` the method's
+:class:`~torchrl_esr.config.schema.AlgoConfig` subclass and ``network`` the
+:class:`~torchrl_esr.config.schema.NetworkConfig`. The table is
 written out here, not filled by import side effects, so nothing imports back into the
 modules that define the learners.
 """

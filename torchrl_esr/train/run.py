@@ -82,7 +82,9 @@ def _resumed_config(config: dict, given: list[str], config_name: str) -> Callabl
     def compose(overrides: list[str]) -> dict:
         from hydra import compose as hydra_compose
 
-        composed = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=overrides), resolve=True)
+        composed = OmegaConf.to_container(
+            hydra_compose(config_name=config_name, overrides=overrides), resolve=True, enum_to_str=True
+        )
         return {**composed, "run_dir": config["run_dir"]}  # the folder found (a grid's point, a moved run)
 
     def resumed(started_with: list[str]) -> dict | None:

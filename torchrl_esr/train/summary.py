@@ -6,6 +6,7 @@ import platform
 
 import torch
 
+from torchrl_esr.config.schema import RunConfig
 from torchrl_esr.data import OfflineDataset
 from torchrl_esr.envs import TaskPair
 from torchrl_esr.train.loop import Progress
@@ -27,16 +28,16 @@ def _final(evals: list) -> tuple[dict | None, float | None, float | None]:
     return metrics, metrics["return"], metrics.get("success")
 
 
-def run_summary(config: dict, pair: TaskPair, dataset: OfflineDataset, progress: Progress) -> dict:
+def run_summary(settings: RunConfig, pair: TaskPair, dataset: OfflineDataset, progress: Progress) -> dict:
     """Everything a results table needs from one run (scores are evaluation means)."""
     offline_final, offline_return, offline_success = _final(progress.offline_evals)
     online_final, online_return, online_success = _final(progress.online_evals)
     return {
         "env": pair.name,
-        "algo": config["algo"]["name"],
-        "seed": config["seed"],
-        "scale": config.get("scale_name"),
-        "finetune_data": config["finetune"]["data"],
+        "algo": settings.algo.name,
+        "seed": settings.seed,
+        "scale": settings.scale_name,
+        "finetune_data": settings.finetune.data.name,
         "dataset": {"id": dataset.dataset_id, "source": dataset.source, "transitions": len(dataset)},
         "offline": {
             "task": pair.offline_task,

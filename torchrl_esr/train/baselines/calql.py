@@ -9,12 +9,11 @@ dataset trajectory (computed once from ``("next", "done")``, looked up by the sa
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import ImmutableDatasetWriter, TensorDictReplayBuffer, TensorStorage
 
+from torchrl_esr.config.schema import CQLConfig, NetworkConfig
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 from torchrl_esr.objectives.calql import CalQLLoss, discounted_returns_to_go
@@ -112,9 +111,9 @@ class CalQLAgent(CQLAgent):
         )
 
 
-def _calql_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _calql_agent(algo: CQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     loss = make_cql_loss(algo, network, obs_dim, action_dim, loss_class=CalQLLoss)
-    return CalQLAgent(loss, gamma=algo["gamma"], lr=algo["lr"], tau=algo["tau"], compile=compile)
+    return CalQLAgent(loss, gamma=algo.gamma, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
 __all__ = ["CalQLAgent", "CalQLFinetuneBuffer", "WithMCReturn"]

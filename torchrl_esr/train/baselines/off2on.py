@@ -16,7 +16,6 @@
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
 
 import torch
 from tensordict import TensorDictBase
@@ -24,6 +23,7 @@ from torch import nn
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate
 
+from torchrl_esr.config.schema import NetworkConfig, Off2OnConfig
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 from torchrl_esr.objectives.off2on import DensityRatioLoss, Off2OnLoss, Off2OnPolicy, balanced_priorities
@@ -96,13 +96,13 @@ class Off2OnAgent:
     name = "off2on"
     pretrains = True
 
-    def __init__(self, algo: Mapping, network: Mapping, obs_dim: int, action_dim: int):
+    def __init__(self, algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int):
         self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
         self.members = nn.ModuleList(
-            [make_cql_loss(algo, network, obs_dim, action_dim) for _ in range(algo["num_members"])]
+            [make_cql_loss(algo, network, obs_dim, action_dim) for _ in range(algo.num_members)]
         )
-        self.updaters = [SoftUpdate(member, tau=algo["tau"]) for member in self.members]
-        self.optimizer = torch.optim.Adam(trainable_parameters(self.members), lr=algo["lr"])
+        self.updaters = [SoftUpdate(member, tau=algo.tau) for member in self.members]
+        self.optimizer = torch.optim.Adam(trainable_parameters(self.members), lr=algo.lr)
         self.loss: Off2OnLoss | None = None
         self.replay: BalancedReplay | None = None
 
@@ -148,7 +148,7 @@ class Off2OnAgent:
         descend(density["loss_density_ratio"], self.density_optimizer)
         with torch.no_grad():
             w_batch, w_offline = self._density(batch), self._density(offline)  # [batch], [batch]
-            priority = balanced_priorities(w_batch, w_offline, self.algo["temperature"])
+            priority = balanced_priorities(w_batch, w_offline, self.algo.temperature)
         self.replay.update_priority(batch[REPLAY_INDEX], priority)
         return metrics.update(density.detach()).set("priority", priority.mean())
 
@@ -160,23 +160,23 @@ class Off2OnAgent:
     def start_finetuning(self) -> None:
         """SAC on the pre-trained (actor, Q1, Q2) members, a new density-ratio network, fresh optimisers."""
         obs_dim, action_dim = self.dims
-        n = self.algo["num_members"]
+        n = self.algo.num_members
         loss = Off2OnLoss(
             [copy.deepcopy(member.actor_network) for member in self.members],
-            make_critics(obs_dim, action_dim, self.network["critic_cells"], 2 * n),
+            make_critics(obs_dim, action_dim, self.network.critic_cells, 2 * n),
             num_members=n,
-            alpha_init=self.algo["alpha_init"],
-            target_entropy=target_entropy(self.algo["target_entropy"], action_dim),
+            alpha_init=self.algo.alpha_init,
+            target_entropy=target_entropy(self.algo.target_entropy, action_dim),
         )
-        loss.make_value_estimator(gamma=self.algo["gamma"])
+        loss.make_value_estimator(gamma=self.algo.gamma)
         for name in ("qvalue_network_params", "target_qvalue_network_params"):  # [2N, ...] = pairs in member order
             getattr(loss, name).data.update_(torch.cat([getattr(member, name).data for member in self.members]))
         self.loss = loss
-        self.updater = SoftUpdate(loss, tau=self.algo["tau"])
-        self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=self.algo["lr"])
+        self.updater = SoftUpdate(loss, tau=self.algo.tau)
+        self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=self.algo.lr)
         self._online_policy = Off2OnPolicy.from_loss(loss)
-        self.density_loss = DensityRatioLoss(make_density_ratio(obs_dim, action_dim, self.network["critic_cells"]))
-        self.density_optimizer = torch.optim.Adam(trainable_parameters(self.density_loss), lr=self.algo["lr"])
+        self.density_loss = DensityRatioLoss(make_density_ratio(obs_dim, action_dim, self.network.critic_cells))
+        self.density_optimizer = torch.optim.Adam(trainable_parameters(self.density_loss), lr=self.algo.lr)
 
     def state_modules(self) -> dict[str, nn.Module]:
         if self.loss is None:
@@ -189,7 +189,7 @@ class Off2OnAgent:
         return {"optimizer": self.optimizer, "density_optimizer": self.density_optimizer}
 
 
-def _off2on_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _off2on_agent(algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     if compile:
         raise ValueError(
             "algo=off2on does not support compile=true (its updates are not one compiled step); set compile=false."

@@ -7,12 +7,11 @@ rebuilds the optimiser. Defaults are in ``recipes/config/algo/<name>.yaml``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import torch
 from tensordict import TensorDictBase
 from torchrl.objectives import CQLLoss, IQLLoss, TD3BCLoss
 
+from torchrl_esr.config.schema import AWACConfig, CQLConfig, IQLConfig, NetworkConfig, TD3BCConfig
 from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.objectives.awac import AWACLoss
 from torchrl_esr.train.agent import Agent, LossAgent, adam, trainable_parameters
@@ -20,42 +19,46 @@ from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
 from torchrl_esr.train.baselines.networks import make_critics, make_deterministic_actor, make_value, with_gaussian_noise
 
 
-def make_iql_loss(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, loss_class=IQLLoss) -> IQLLoss:
+def make_iql_loss(
+    algo: IQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, loss_class=IQLLoss
+) -> IQLLoss:
     """IQL (or a subclass, e.g. PEXLoss) on a fresh actor, twin critics and V(s)."""
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = loss_class(
-        make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
-        make_value(obs_dim, network["critic_cells"]),
+        make_actor(obs_dim, action_spec, network.actor_cells),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2),
+        make_value(obs_dim, network.critic_cells),
         num_qvalue_nets=2,
-        expectile=algo["expectile"],
-        temperature=algo["temperature"],
+        expectile=algo.expectile,
+        temperature=algo.temperature,
         loss_function="l2",
     )
-    loss.make_value_estimator(gamma=algo["gamma"])
+    loss.make_value_estimator(gamma=algo.gamma)
     return loss
 
 
-def _iql_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _iql_agent(algo: IQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     loss = make_iql_loss(algo, network, obs_dim, action_dim)
-    return LossAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+    return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
-def make_cql_loss(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, loss_class=CQLLoss) -> CQLLoss:
+def make_cql_loss(
+    algo: CQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, loss_class=CQLLoss
+) -> CQLLoss:
     """CQL (or Cal-QL) on a fresh actor and twin critics, its value estimator made."""
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = loss_class(
-        make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
+        make_actor(obs_dim, action_spec, network.actor_cells),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2),
         loss_function="l2",
-        min_q_weight=algo["min_q_weight"],
-        num_random=algo["num_random"],
-        temperature=algo["cql_temperature"],
-        deterministic_backup=not algo["backup_entropy"],
-        target_entropy=target_entropy(algo["target_entropy"], action_dim),
+        min_q_weight=algo.min_q_weight,
+        num_random=algo.num_random,
+        temperature=algo.cql_temperature,
+        deterministic_backup=not algo.backup_entropy,
+        target_entropy=target_entropy(algo.target_entropy, action_dim),
         with_lagrange=False,
     )
-    loss.make_value_estimator(gamma=algo["gamma"])
+    loss.make_value_estimator(gamma=algo.gamma)
     return loss
 
 
@@ -67,21 +70,21 @@ class CQLAgent(BaselineAgent):
     ignored_losses = ("loss_actor_bc",)
 
 
-def _cql_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _cql_agent(algo: CQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     loss = make_cql_loss(algo, network, obs_dim, action_dim)
-    return CQLAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+    return CQLAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
-def _awac_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _awac_agent(algo: AWACConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = AWACLoss(
-        make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
-        awac_lambda=algo["awac_lambda"],
-        max_weight=algo["max_weight"],
+        make_actor(obs_dim, action_spec, network.actor_cells),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2),
+        awac_lambda=algo.awac_lambda,
+        max_weight=algo.max_weight,
     )
-    loss.make_value_estimator(gamma=algo["gamma"])
-    return LossAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+    loss.make_value_estimator(gamma=algo.gamma)
+    return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
 class TD3BCAgent(LossAgent):
@@ -130,21 +133,21 @@ class TD3BCAgent(LossAgent):
         return {"optimizer": self.optimizer, "actor_optimizer": self.actor_optimizer}
 
 
-def _td3bc_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _td3bc_agent(algo: TD3BCConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     _, action_spec = specs_from_dims(obs_dim, action_dim)
-    actor = make_deterministic_actor(obs_dim, action_spec, network["actor_cells"])
+    actor = make_deterministic_actor(obs_dim, action_spec, network.actor_cells)
     loss = TD3BCLoss(
         actor,
-        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2),
         action_spec=action_spec,
-        alpha=algo["alpha"],
-        policy_noise=algo["policy_noise"],
-        noise_clip=algo["noise_clip"],
+        alpha=algo.alpha,
+        policy_noise=algo.policy_noise,
+        noise_clip=algo.noise_clip,
         loss_function="l2",
     )
-    loss.make_value_estimator(gamma=algo["gamma"])
-    policy = with_gaussian_noise(actor, action_spec, algo["exploration_std"])
-    return TD3BCAgent(loss, policy, lr=algo["lr"], tau=algo["tau"], policy_delay=algo["policy_delay"], compile=compile)
+    loss.make_value_estimator(gamma=algo.gamma)
+    policy = with_gaussian_noise(actor, action_spec, algo.exploration_std)
+    return TD3BCAgent(loss, policy, lr=algo.lr, tau=algo.tau, policy_delay=algo.policy_delay, compile=compile)
 
 
 __all__ = ["CQLAgent", "TD3BCAgent", "make_cql_loss", "make_iql_loss"]

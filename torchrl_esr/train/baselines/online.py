@@ -7,10 +7,9 @@ online transitions only; RLPD samples 50/50 from the offline data and the online
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 from torchrl.objectives import REDQLoss, SACLoss
 
+from torchrl_esr.config.schema import NetworkConfig, RLPDConfig, SACConfig
 from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.train.agent import Agent, LossAgent
 from torchrl_esr.train.baselines.base import target_entropy
@@ -26,37 +25,37 @@ class FromScratchAgent(LossAgent):
     pretrains = False
 
 
-def _sac_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _sac_agent(algo: SACConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = SACLoss(
-        make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["critic_cells"], 2),
+        make_actor(obs_dim, action_spec, network.actor_cells),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2),
         num_qvalue_nets=2,
         loss_function="l2",
-        alpha_init=algo["alpha_init"],
-        target_entropy=target_entropy(algo["target_entropy"], action_dim),
+        alpha_init=algo.alpha_init,
+        target_entropy=target_entropy(algo.target_entropy, action_dim),
     )
-    loss.make_value_estimator(gamma=algo["gamma"])
-    return FromScratchAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+    loss.make_value_estimator(gamma=algo.gamma)
+    return FromScratchAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
-def _rlpd_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _rlpd_agent(algo: RLPDConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     """RLPD: SAC with ``num_members`` LayerNorm critics, TD target = min of ``subsample`` sampled
     target critics, actor on the mean of all critics (TorchRL's REDQLoss does exactly this)."""
     _, action_spec = specs_from_dims(obs_dim, action_dim)
     loss = REDQLoss(
-        make_actor(obs_dim, action_spec, network["actor_cells"]),
-        make_critics(obs_dim, action_dim, network["critic_cells"], algo["num_members"], layer_norm=True),
-        num_qvalue_nets=algo["num_members"],
-        sub_sample_len=algo["subsample"],
+        make_actor(obs_dim, action_spec, network.actor_cells),
+        make_critics(obs_dim, action_dim, network.critic_cells, algo.num_members, layer_norm=True),
+        num_qvalue_nets=algo.num_members,
+        sub_sample_len=algo.subsample,
         loss_function="l2",
-        alpha_init=algo["alpha_init"],
-        target_entropy=target_entropy(algo["target_entropy"], action_dim),
+        alpha_init=algo.alpha_init,
+        target_entropy=target_entropy(algo.target_entropy, action_dim),
         **_UNBOUNDED_ALPHA,
     )
     loss.select_out_keys("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
-    loss.make_value_estimator(gamma=algo["gamma"])
-    return FromScratchAgent(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+    loss.make_value_estimator(gamma=algo.gamma)
+    return FromScratchAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
 __all__ = ["FromScratchAgent"]

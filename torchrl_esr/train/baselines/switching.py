@@ -12,12 +12,12 @@
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
 
 import torch
 from tensordict import TensorDictBase
 from torch import nn
 
+from torchrl_esr.config.schema import NetworkConfig, PEXConfig, PROTOConfig
 from torchrl_esr.objectives.pex import PEXLoss, PEXPolicy
 from torchrl_esr.objectives.proto import LinearAnneal, PROTOLoss
 from torchrl_esr.train.agent import Agent
@@ -37,9 +37,11 @@ class PEXAgent(BaselineAgent):
 
     name = "pex"
 
-    def __init__(self, algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool = False):
+    def __init__(
+        self, algo: PEXConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool = False
+    ):
         loss = make_iql_loss(algo, network, obs_dim, action_dim)
-        super().__init__(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+        super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
         self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
         self.offline_actor: nn.Module | None = None
 
@@ -49,8 +51,8 @@ class PEXAgent(BaselineAgent):
         self.offline_actor = copy.deepcopy(offline.actor_network).requires_grad_(False)
         online = make_iql_loss(self.algo, self.network, *self.dims, loss_class=PEXLoss)
         copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params", "value_network_params"))
-        policy = PEXPolicy.from_loss(online, self.offline_actor, inv_temperature=self.algo["inv_temperature"])
-        self.replace_loss(online, policy, tau=self.algo["tau"])
+        policy = PEXPolicy.from_loss(online, self.offline_actor, inv_temperature=self.algo.inv_temperature)
+        self.replace_loss(online, policy, tau=self.algo.tau)
 
     def state_modules(self) -> dict[str, nn.Module]:
         if self.offline_actor is None:
@@ -67,11 +69,13 @@ class PROTOAgent(BaselineAgent):
 
     name = "proto"
 
-    def __init__(self, algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool = False):
+    def __init__(
+        self, algo: PROTOConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool = False
+    ):
         loss = make_iql_loss(algo, network, obs_dim, action_dim)
-        super().__init__(loss, loss.actor_network, lr=algo["lr"], tau=algo["tau"], compile=compile)
+        super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
         self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
-        self.schedule = LinearAnneal(algo["tau_on_start"], algo["tau_on_end"], algo["tau_on_steps"])
+        self.schedule = LinearAnneal(algo.tau_on_start, algo.tau_on_end, algo.tau_on_steps)
         self.online = False
 
     def start_finetuning(self) -> None:
@@ -80,17 +84,17 @@ class PROTOAgent(BaselineAgent):
         obs_dim, action_dim = self.dims
         online = PROTOLoss(
             copy.deepcopy(offline.actor_network),
-            make_critics(obs_dim, action_dim, self.network["critic_cells"], 2),
+            make_critics(obs_dim, action_dim, self.network.critic_cells, 2),
             num_qvalue_nets=2,
             loss_function="l2",
             tau_on=self.schedule(0),
-            alpha_init=self.algo["alpha_init"],
-            target_entropy=target_entropy(self.algo["target_entropy"], action_dim),
+            alpha_init=self.algo.alpha_init,
+            target_entropy=target_entropy(self.algo.target_entropy, action_dim),
         )
-        online.make_value_estimator(gamma=self.algo["gamma"])
+        online.make_value_estimator(gamma=self.algo.gamma)
         copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params"))
         online.register_buffer("online_updates", torch.zeros((), dtype=torch.long))
-        self.replace_loss(online, online.actor_network, tau=self.algo["tau"])
+        self.replace_loss(online, online.actor_network, tau=self.algo.tau)
         self.online = True
 
     def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase:
@@ -100,11 +104,11 @@ class PROTOAgent(BaselineAgent):
         return super().update(batch, diagnostics=diagnostics)
 
 
-def _pex_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _pex_agent(algo: PEXConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     return PEXAgent(algo, network, obs_dim, action_dim, compile=compile)
 
 
-def _proto_agent(algo: Mapping, network: Mapping, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _proto_agent(algo: PROTOConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
     return PROTOAgent(algo, network, obs_dim, action_dim, compile=compile)
 
 

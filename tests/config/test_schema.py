@@ -5,14 +5,13 @@ import ast
 from pathlib import Path
 
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
-from torchrl_esr.envs import get_task_pair
-from torchrl_esr.train import Schedule, schema
-from torchrl_esr.train.run_dir import config_differences
-from torchrl_esr.train.schema import (
+from torchrl_esr.config import plain_config, run_settings, schema
+from torchrl_esr.config.schema import (
     AWACConfig,
     CQLConfig,
     ESRConfig,
@@ -24,6 +23,9 @@ from torchrl_esr.train.schema import (
     SACConfig,
     TD3BCConfig,
 )
+from torchrl_esr.envs import get_task_pair
+from torchrl_esr.train import Schedule
+from torchrl_esr.train.run_dir import config_differences
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"
@@ -76,7 +78,7 @@ def test_a_wrong_type_stops_the_composition():
 
 
 def test_a_run_saved_before_the_optional_algo_keys_existed_resumes():
-    config = OmegaConf.to_container(composed("algo=iql"), resolve=True)
+    config = plain_config(composed("algo=iql"))
     added = ("agent", "finetune_data", "random_frames")  # null for IQL, absent from configs saved before
     saved = {**config, "algo": {k: v for k, v in config["algo"].items() if k not in added}}
     assert config_differences(saved, config) == []
@@ -84,8 +86,8 @@ def test_a_run_saved_before_the_optional_algo_keys_existed_resumes():
 
 @pytest.mark.parametrize("algo, random_frames", [("esr", 100), ("sac", 5000), ("rlpd", 0)])
 def test_an_algorithms_random_frames_win_over_the_finetune_default(algo, random_frames):
-    config = OmegaConf.to_container(composed(f"algo={algo}", "finetune.random_frames=100"), resolve=True)
-    assert Schedule.from_config(config, get_task_pair("reacher")).random_frames == random_frames
+    settings = run_settings(plain_config(composed(f"algo={algo}", "finetune.random_frames=100")))
+    assert Schedule.from_settings(settings, get_task_pair("reacher")).random_frames == random_frames
 
 
 def _schema_classes() -> list[ast.ClassDef]:
@@ -108,3 +110,12 @@ def test_every_schema_class_and_field_has_a_docstring_and_no_value():
             assert isinstance(after.value.value, str) and after.value.value.strip(), field
             value = ast.unparse(node.value)
             assert value in ("MISSING", "None") or value.startswith("field(default_factory="), f"{field} = {value}"
+
+
+@pytest.mark.parametrize("name", ALGO_CONFIGS)
+def test_the_plain_config_is_yaml_and_turns_back_into_the_composed_settings(name):
+    cfg = composed(f"algo={name}", "logger.extra=wandb")
+    config = plain_config(cfg)
+    assert yaml.safe_load(yaml.safe_dump(config)) == config  # what config.yaml stores: choices by name
+    assert run_settings(config) == OmegaConf.to_object(cfg)  # the algo's own schema, the enums restored
+    assert isinstance(run_settings(config).logger.extra, schema.ExtraLogger)

@@ -3,8 +3,13 @@
 The yaml files under ``recipes/config/`` stay the override surface; these classes are the
 schema they are merged onto (registered in Hydra's ConfigStore when this module is
 imported), so a misspelt key or a value of the wrong type stops the run at start-up with
-Hydra's message naming the key. Values live in the yaml files only: every field here is
+Hydra's message naming the key. A setting with a fixed set of choices is an :class:`~enum.Enum`
+whose member names are the yaml values, so a value outside them stops the run with Hydra's message
+naming the key and the valid values. Values live in the yaml files only: every field here is
 ``MISSING`` or ``None``, so nothing is defaulted in code.
+
+The recipe hands the package these classes, not dicts (:func:`run_settings`); the plain form of a
+config (:func:`plain_config`, what ``config.yaml`` stores) holds each choice as its name.
 
 The ``algo`` group follows Hydra's config-group schema pattern: :class:`AlgoConfig` holds
 what every method has, one subclass per method family adds its own settings, and each is
@@ -17,13 +22,120 @@ the top of the ConfigStore, not in the ``algo`` group, so ``--help`` lists only 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, DictConfig, OmegaConf
 
-__all__ = ["ALGO_SCHEMAS", "AlgoConfig", "RunConfig", "register_configs"]
+__all__ = [
+    "ALGO_SCHEMAS",
+    "AlgoConfig",
+    "DatasetKind",
+    "Ensemble",
+    "ExtraLogger",
+    "Feature",
+    "FinetuneData",
+    "FinetuneMode",
+    "Head",
+    "NextFeatures",
+    "PretrainedNormalization",
+    "RunConfig",
+    "Target",
+    "TermReduction",
+    "algo_schema",
+    "plain_config",
+    "register_configs",
+    "run_settings",
+]
+
+
+class FinetuneMode(enum.Enum):
+    """What fine-tuning samples (``torchrl_esr.data.buffers``; docs/method.md section 2.5)."""
+
+    online = "online"
+    relabeled = "relabeled"
+    symmetric = "symmetric"
+
+
+class FinetuneData(enum.Enum):
+    """``finetune.data``: a :class:`FinetuneMode`, or ``auto`` (the method's own choice)."""
+
+    auto = "auto"
+    online = "online"
+    relabeled = "relabeled"
+    symmetric = "symmetric"
+
+
+class Ensemble(enum.Enum):
+    """ESR's ensemble structure (``torchrl_esr.modules.make_esr_networks``)."""
+
+    full = "full"
+    shared_sr = "shared_sr"
+    vanilla = "vanilla"
+    all_pairs = "all_pairs"
+
+
+class Head(enum.Enum):
+    """ESR's Q head on psi."""
+
+    mlp = "mlp"
+    linear = "linear"
+
+
+class Feature(enum.Enum):
+    """ESR's basic feature phi."""
+
+    observation = "observation"
+    next_observation = "next_observation"
+    observation_action = "observation_action"
+
+
+class Target(enum.Enum):
+    """Whose target a Q head bootstraps from."""
+
+    independent = "independent"
+    min = "min"
+
+
+class NextFeatures(enum.Enum):
+    """Which psi gives psi(s', a') in the Q target."""
+
+    target = "target"
+    online = "online"
+
+
+class TermReduction(enum.Enum):
+    """How a sample's loss reduces over members, heads and vector entries."""
+
+    sum = "sum"
+    mean = "mean"
+
+
+class DatasetKind(enum.Enum):
+    """Where M_i's dataset comes from (``recipes/config/dataset/``)."""
+
+    project = "project"
+    utds = "utds"
+    d4rl = "d4rl"
+    minari = "minari"
+    none = "none"
+
+
+class ExtraLogger(enum.Enum):
+    """A logger besides the CSV metrics."""
+
+    tensorboard = "tensorboard"
+    wandb = "wandb"
+
+
+class PretrainedNormalization(enum.Enum):
+    """Which observation statistics a ``pretrained=`` run uses."""
+
+    dataset = "dataset"
+    saved = "saved"
 
 
 @dataclass
@@ -50,7 +162,7 @@ class AlgoConfig:
     """the method's name in run folders, loggers and ``paper_budget``"""
     agent: str | None = None
     """the learner's key in ``torchrl_esr.train.registry.AGENTS``; ``null``: ``name``"""
-    finetune_data: str | None = None
+    finetune_data: FinetuneMode | None = None
     """what ``finetune.data=auto`` samples: ``online``, ``relabeled`` or ``symmetric``; ``null``: the pair's default"""
     random_frames: int | None = None
     """uniformly random actions for the first online env steps; ``null``: ``finetune.random_frames``"""
@@ -68,22 +180,22 @@ class ESRConfig(AlgoConfig):
 
     num_members: int = MISSING
     """ensemble size n: psi members and Q heads (``network.num_members`` unless an ablation fixes it)"""
-    ensemble: str = MISSING
+    ensemble: Ensemble = MISSING
     """``full`` (n psi, a head on each), ``shared_sr`` (one psi, n heads), ``vanilla`` (one psi, two heads)
     or ``all_pairs`` (every head reads every psi)"""
-    head: str = MISSING
+    head: Head = MISSING
     """Q head on psi: ``mlp`` or ``linear`` (Q = psi^T w)"""
     head_layers: int | None = None
     """hidden layers of each Q head, each as wide as ``network.head_cells[0]``; ``null``: ``network.head_cells``"""
     sf_layer_norm: bool = MISSING
     """LayerNorm after every hidden Linear of psi"""
-    feature: str = MISSING
+    feature: Feature = MISSING
     """the basic feature phi: ``observation``, ``next_observation`` or ``observation_action``"""
-    target: str = MISSING
+    target: Target = MISSING
     """``independent`` (member k bootstraps from its own target) or ``min`` (from the minimum over target heads)"""
-    next_features_for_q: str = MISSING
+    next_features_for_q: NextFeatures = MISSING
     """psi(s', a') of the Q target from ``target`` (psi_bar) or ``online`` (psi)"""
-    term_reduction: str = MISSING
+    term_reduction: TermReduction = MISSING
     """``sum`` or ``mean`` over members, heads and vector entries of a sample's loss"""
     backup_entropy: bool = MISSING
     """whether the TD targets carry the entropy term"""
@@ -280,7 +392,7 @@ class NetworkConfig:
 class DatasetConfig:
     """The offline dataset of M_i (``recipes/config/dataset/``)."""
 
-    kind: str = MISSING
+    kind: DatasetKind = MISSING
     """``project`` (collected by this project), ``utds``, ``d4rl``, ``minari``, or ``none`` (no offline data:
     a method learning from scratch)"""
     namespace: str = MISSING
@@ -323,7 +435,7 @@ class PretrainConfig:
 class FinetuneConfig:
     """Online fine-tuning on M_j."""
 
-    data: str = MISSING
+    data: FinetuneData = MISSING
     """what fine-tuning samples: ``auto``, ``online``, ``relabeled`` or ``symmetric`` (50/50 offline/online)"""
     frames: int = MISSING
     """online budget in env steps"""
@@ -356,7 +468,7 @@ class EvalConfig:
 class LoggerConfig:
     """Loggers besides the CSV metrics every run writes."""
 
-    extra: str | None = None
+    extra: ExtraLogger | None = None
     """also log to ``tensorboard`` or ``wandb``"""
     project: str = MISSING
     """W&B project"""
@@ -406,7 +518,7 @@ class RunConfig:
     """``false``, ``true`` or ``auto``; ``null``: ``auto`` in a grid, ``false`` otherwise"""
     pretrained: str | None = None
     """a ``pretrained.pt`` to fine-tune from instead of pre-training"""
-    pretrained_normalization: str = MISSING
+    pretrained_normalization: PretrainedNormalization = MISSING
     """``dataset``: the pre-training must come from this dataset; ``saved``: use its saved statistics"""
     shared_pretraining: str | None = None
     """a folder where runs that pre-train alike (differing only from the switch on) share one
@@ -415,11 +527,39 @@ class RunConfig:
     """a grid's folder under ``multirun/``"""
 
 
+def plain_config(cfg: DictConfig) -> dict:
+    """A composed config as plain values (``config.yaml``'s form): interpolations resolved, each choice its name."""
+    return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+
+
+def algo_schema(algo: Mapping) -> type[AlgoConfig]:
+    """The schema of a plain ``algo`` section: of the schemas whose fields hold all its keys, the one with
+    the fewest (a config saved before an optional key existed lacks it).
+
+    Examples:
+        >>> algo_schema({"name": "sac", "lr": 3e-4, "tau": 0.005, "gamma": 0.99, "alpha_init": 1.0,
+        ...              "target_entropy": "auto_half"}).__name__
+        'SACConfig'
+    """
+    fitting = [schema for schema in ALGO_SCHEMAS.values() if set(algo) <= {f.name for f in fields(schema)}]
+    if not fitting:
+        raise ValueError(f"no algo schema has all the keys {sorted(algo)}")
+    return min(fitting, key=lambda schema: len(fields(schema)))
+
+
+def run_settings(config: Mapping) -> RunConfig:
+    """The typed settings of a plain config (as :func:`plain_config` makes it and a resumed run reads it):
+    a :class:`RunConfig` whose ``algo`` is an instance of the method's :class:`AlgoConfig` subclass."""
+    typed = OmegaConf.structured(RunConfig)
+    typed.algo = OmegaConf.structured(algo_schema(config["algo"]))
+    return OmegaConf.to_object(OmegaConf.merge(typed, config))
+
+
 def register_configs() -> None:
     """Store the schemas in Hydra's ConfigStore: ``esr_o2o_schema`` (the recipe's first default)
     and ``algo_<name>_schema`` of :data:`ALGO_SCHEMAS` (a default of ``algo/<name>.yaml``).
 
-    Done when :mod:`torchrl_esr.train` is imported, so composing the recipe's config with
+    Done when :mod:`torchrl_esr.config` is imported, so composing the recipe's config with
     Hydra's compose API works as soon as the package is.
     """
     store = ConfigStore.instance()

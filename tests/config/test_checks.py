@@ -1,4 +1,6 @@
-"""Every setting that cannot work stops the run at start-up, naming the setting, before anything is written."""
+"""Every setting that cannot work stops the run at start-up, naming the setting, before anything is written:
+a choice outside its values at composition (Hydra's message, naming the key and the choices), the rest
+by the checks (:mod:`torchrl_esr.config.checks`), naming the setting and the fix."""
 
 import os
 import subprocess
@@ -6,11 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from hydra.errors import ConfigCompositionException
+from recipe_config import composed_cfg, settings
 
+from torchrl_esr.config import check_config, check_learner
 from torchrl_esr.errors import ConfigError
-from torchrl_esr.train.config import check_config, check_learner
 from torchrl_esr.train.pipeline import Schedule, segment_frames
 
 REPO = Path(__file__).resolve().parents[2]
@@ -51,8 +53,6 @@ REJECTED = [
     ("algo=td3bc algo.policy_delay=0", "algo.policy_delay must be >= 1"),
     ("algo=proto algo.tau_on_end=-0.1", "algo.tau_on_end must be >= 0"),
     ("algo.target_entropy=high", "algo.target_entropy must be auto \\(-\\|A\\|\\), auto_half"),
-    ("algo.finetune_data=offline", "algo.finetune_data must be null or one of online, relabeled, symmetric"),
-    ("finetune.data=offline", "finetune.data must be one of auto, online, relabeled, symmetric"),
     ("network.sf_cells=[256,0]", "network.sf_cells must be a list of layer widths, each >= 1"),
     ("network.actor_cells=[-4]", "network.actor_cells must be a list of layer widths"),
     ("env.reward_shift=nan", "env.reward_shift: NaN or infinite. Fix: give a finite number"),
@@ -62,22 +62,41 @@ REJECTED = [
 ]
 
 
-def composed(*overrides):
-    overrides = [part for override in overrides for part in override.split()]  # "algo=iql algo.x=1": two overrides
-    with initialize_config_dir(config_dir=str(REPO / "recipes" / "config"), version_base="1.3"):
-        return OmegaConf.to_container(compose(config_name="esr_o2o", overrides=overrides), resolve=True)
+# (override, the valid values as Hydra lists them): choices the schema's enums refuse at composition.
+REJECTED_CHOICES = [
+    ("algo.finetune_data=offline", "online, relabeled, symmetric"),
+    ("finetune.data=offline", "auto, online, relabeled, symmetric"),
+    ("algo.ensemble=fully", "full, shared_sr, vanilla, all_pairs"),
+    ("algo.head=mlpx", "mlp, linear"),
+    ("algo.feature=obs", "observation, next_observation, observation_action"),
+    ("algo.target=mean", "independent, min"),
+    ("algo.next_features_for_q=psi", "target, online"),
+    ("algo.term_reduction=max", "sum, mean"),
+    ("dataset.kind=hdf5", "project, utds, d4rl, minari, none"),
+    ("logger.extra=mlflow", "tensorboard, wandb"),
+    ("pretrained_normalization=both", "dataset, saved"),
+]
 
 
 @pytest.mark.parametrize("override, message", REJECTED, ids=[override for override, _ in REJECTED])
 def test_each_rejected_setting_names_itself_and_the_fix(override, message):
     with pytest.raises(ConfigError, match=message) as error:
-        check_config(composed(override))
+        check_config(settings(override))
     assert "Fix:" in str(error.value) or "multiple" in str(error.value)
+
+
+@pytest.mark.parametrize("override, choices", REJECTED_CHOICES, ids=[override for override, _ in REJECTED_CHOICES])
+def test_a_choice_outside_its_values_stops_the_composition_naming_the_key_and_the_choices(override, choices):
+    key, value = override.split("=")
+    with pytest.raises(ConfigCompositionException, match=f"override {override}") as error:
+        composed_cfg(override)
+    cause = str(error.value.__cause__)
+    assert f"Invalid value '{value}', expected one of [{choices}]" in cause and f"full_key: {key}" in cause
 
 
 def test_the_defaults_of_every_scale_pass():
     for scale in ("demo", "small", "paper"):
-        assert check_config(composed(f"scale={scale}")).name == "reacher"
+        assert check_config(settings(f"scale={scale}")).name == "reacher"
 
 
 def _shipped(group: str) -> list[str]:
@@ -87,22 +106,22 @@ def _shipped(group: str) -> list[str]:
 def test_every_algo_config_passes_as_shipped():
     assert len(_shipped("algo")) >= 20
     for algo in _shipped("algo"):
-        check_config(composed(f"algo={algo}"))
+        check_config(settings(f"algo={algo}"))
 
 
 @pytest.mark.parametrize("scale", _shipped("scale"))
 def test_every_env_passes_at_every_scale_and_its_segments_hold_whole_batches(scale):
     assert len(_shipped("env")) >= 15
     for env in _shipped("env"):
-        config = composed(f"env={env}", f"scale={scale}")
-        pair = check_config(config)
-        fine = config["finetune"]
-        schedule = Schedule.from_config(config, pair)
-        assert schedule.segment_frames % fine["frames_per_batch"] == 0
+        run = settings(f"env={env}", f"scale={scale}")
+        pair = check_config(run)
+        fine = run.finetune
+        schedule = Schedule.from_settings(run, pair)
+        assert schedule.segment_frames % fine.frames_per_batch == 0
         assert schedule.segment_frames % pair.episode_length == 0
-        assert schedule.segment_frames >= fine["segment_episodes"] * pair.episode_length
-        if (fine["segment_episodes"] * pair.episode_length) % fine["frames_per_batch"] == 0:
-            assert schedule.segment_frames == fine["segment_episodes"] * pair.episode_length  # as configured
+        assert schedule.segment_frames >= fine.segment_episodes * pair.episode_length
+        if (fine.segment_episodes * pair.episode_length) % fine.frames_per_batch == 0:
+            assert schedule.segment_frames == fine.segment_episodes * pair.episode_length  # as configured
 
 
 def test_a_segment_is_rounded_up_to_the_fewest_episodes_that_fill_whole_batches():
@@ -115,9 +134,9 @@ def test_a_segment_is_rounded_up_to_the_fewest_episodes_that_fill_whole_batches(
 
 def test_no_pretraining_steps_needs_a_pretrained_agent():
     with pytest.raises(ConfigError, match="pretrain.steps=0 skips pre-training.*pretrained="):
-        check_learner(composed("pretrain.steps=0"), pretrains=True)
-    check_learner(composed("pretrain.steps=0", "pretrained=x.pt"), pretrains=True)
-    check_learner(composed("pretrain.steps=0", "algo=sac"), pretrains=False)  # SAC from scratch has no offline phase
+        check_learner(settings("pretrain.steps=0"), pretrains=True)
+    check_learner(settings("pretrain.steps=0", "pretrained=x.pt"), pretrains=True)
+    check_learner(settings("pretrain.steps=0", "algo=sac"), pretrains=False)  # SAC from scratch has no offline phase
 
 
 @pytest.mark.parametrize(
@@ -126,19 +145,23 @@ def test_no_pretraining_steps_needs_a_pretrained_agent():
 )
 def test_no_dataset_is_refused_to_a_learner_that_reads_offline_data(algo, use):
     with pytest.raises(ConfigError, match=f"dataset=none gives no offline data, but algo={algo} {use}. Fix:"):
-        check_learner(composed("dataset=none", f"algo={algo}"), pretrains=algo == "esr")
-    check_learner(composed("dataset=none", "algo=sac"), pretrains=False)
+        check_learner(settings("dataset=none", f"algo={algo}"), pretrains=algo == "esr")
+    check_learner(settings("dataset=none", "algo=sac"), pretrains=False)
 
 
-def test_a_rejected_setting_leaves_nothing_on_disk(tmp_path):
+@pytest.mark.parametrize(
+    "override, message",
+    [("seed=-1", "seed must be >= 0"), ("algo.head=mlpx", "Invalid value 'mlpx', expected one of [mlp, linear]")],
+)
+def test_a_rejected_setting_leaves_nothing_on_disk(tmp_path, override, message):
     run_dir = tmp_path / "run"
     result = subprocess.run(
-        [sys.executable, "recipes/esr_o2o.py", f"run_dir={run_dir}", "seed=-1"],
+        [sys.executable, "recipes/esr_o2o.py", f"run_dir={run_dir}", override],
         cwd=REPO,
         env={**os.environ, "MUJOCO_GL": "disable"},
         capture_output=True,
         text=True,
         timeout=300,
     )
-    assert result.returncode != 0 and "seed must be >= 0" in result.stderr
+    assert result.returncode != 0 and message in result.stderr
     assert not run_dir.exists()

@@ -1,0 +1,20 @@
+"""The typed settings of a run (:mod:`~torchrl_esr.config.schema`) and the few checks types cannot
+express (:mod:`~torchrl_esr.config.checks`).
+
+Importing it registers the recipe's schema with Hydra's ConfigStore; neither module loads torch.
+"""
+
+from torchrl_esr._lazy import lazy_package
+from torchrl_esr.config import schema  # noqa: F401  (registers the config schema with Hydra)
+
+_EXPORTS = {
+    "AlgoConfig": "torchrl_esr.config.schema",
+    "RunConfig": "torchrl_esr.config.schema",
+    "check_config": "torchrl_esr.config.checks",
+    "check_learner": "torchrl_esr.config.checks",
+    "plain_config": "torchrl_esr.config.schema",
+    "resolve_finetune_data": "torchrl_esr.config.checks",
+    "run_settings": "torchrl_esr.config.schema",
+}
+__all__ = sorted(_EXPORTS)
+lazy_package(__name__, _EXPORTS)

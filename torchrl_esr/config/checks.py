@@ -1,0 +1,253 @@
+"""The start-up checks types cannot express: every setting that cannot work stops the run before
+anything is written, with a message naming the setting and the fix.
+
+Types and choices are Hydra's to check (:mod:`~torchrl_esr.config.schema`); what is left are
+ranges, relations between settings, and names that are not identifiers (a data level such as
+``medium-replay``, a ``target_entropy`` that is a word or a number). The checks of numbers need no
+torch (a bad setting is reported within a second or two of the command); those that need the task
+pair load the envs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import operator
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, NamedTuple
+
+from torchrl_esr.config.schema import (
+    AlgoConfig,
+    DatasetKind,
+    FinetuneConfig,
+    FinetuneData,
+    FinetuneMode,
+    NetworkConfig,
+    RunConfig,
+)
+from torchrl_esr.errors import ConfigError
+
+if TYPE_CHECKING:
+    from torchrl_esr.envs import TaskPair
+
+__all__ = [
+    "ALGO_RANGES",
+    "POSITIVE_SETTINGS",
+    "check_algo",
+    "check_config",
+    "check_counts",
+    "check_finetune",
+    "check_finite",
+    "check_learner",
+    "check_network",
+    "check_ranges",
+    "check_task",
+    "resolve_finetune_data",
+]
+
+# (setting, lowest valid value): counts, sizes and intervals that must be positive.
+POSITIVE_SETTINGS = (
+    ("pretrain.batch_size", 1),
+    ("pretrain.eval_every", 1),
+    ("pretrain.log_every", 1),
+    ("pretrain.checkpoint_every", 1),
+    ("finetune.frames_per_batch", 1),
+    ("finetune.segment_episodes", 1),
+    ("finetune.batch_size", 1),
+    ("finetune.buffer_size", 1),
+    ("finetune.eval_every", 1),
+    ("eval.episodes", 1),
+    ("dataset.collect_frames", 1),
+)
+NON_NEGATIVE_SETTINGS = ("pretrain.steps", "finetune.frames", "finetune.random_frames", "seed")
+
+
+class Rule(NamedTuple):
+    """A method setting's valid values: the test, the rule in words, and the fix where it is not the setting."""
+
+    valid: Callable[[float], bool]
+    words: str
+    fix: str | None = None
+
+
+# Method settings (any algo, and their per_hparams sets), by name.
+ALGO_RANGES = {
+    "num_members": Rule(lambda v: v >= 1, ">= 1", "network.num_members=<n>"),
+    "lr": Rule(lambda v: v > 0, "> 0"),
+    "tau": Rule(lambda v: 0 < v <= 1, "in (0, 1]"),
+    "gamma": Rule(lambda v: 0 < v <= 1, "in (0, 1]"),
+    "alpha_init": Rule(lambda v: v > 0, "> 0"),
+    "bc_coef": Rule(lambda v: v >= 0, ">= 0"),
+    "min_q_weight": Rule(lambda v: v >= 0, ">= 0"),
+    "optimism_beta": Rule(lambda v: v >= 0, ">= 0"),
+    "expectile": Rule(lambda v: 0 < v < 1, "in (0, 1)"),
+    "temperature": Rule(lambda v: v > 0, "> 0"),
+    "inv_temperature": Rule(lambda v: v >= 0, ">= 0"),  # PEX: 0 chooses between the policies uniformly
+    "cql_temperature": Rule(lambda v: v > 0, "> 0"),
+    "awac_lambda": Rule(lambda v: v > 0, "> 0"),
+    "max_weight": Rule(lambda v: v > 0, "> 0"),
+    "alpha": Rule(lambda v: v >= 0, ">= 0"),  # TD3+BC's: 0 is behaviour cloning alone
+    "policy_noise": Rule(lambda v: v >= 0, ">= 0"),
+    "noise_clip": Rule(lambda v: v >= 0, ">= 0"),
+    "exploration_std": Rule(lambda v: v >= 0, ">= 0"),
+    "tau_on_start": Rule(lambda v: v >= 0, ">= 0"),  # PROTO's trust-region weight, not a Polyak rate
+    "tau_on_end": Rule(lambda v: v >= 0, ">= 0"),
+    "tau_on_steps": Rule(lambda v: v >= 0, ">= 0"),
+    "policy_delay": Rule(lambda v: v >= 1, ">= 1"),
+    "num_random": Rule(lambda v: v >= 1, ">= 1"),
+    "subsample": Rule(lambda v: v >= 1, ">= 1"),
+    "optimism_updates": Rule(lambda v: v >= 1, ">= 1 or null"),
+}
+TARGET_ENTROPY_WORDS = ("auto", "auto_half")
+
+
+def _require(ok: bool, setting: str, value, rule: str, fix: str | None = None) -> None:
+    if not ok:
+        raise ConfigError(f"{setting} must be {rule}, got {value!r}. Fix: {fix or f'set {setting} to a value {rule}'}.")
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _non_finite(value, path: str = "") -> list[str]:
+    """The dotted keys under ``value`` that hold NaN or an infinity."""
+    if isinstance(value, Mapping):
+        return [bad for key, item in value.items() for bad in _non_finite(item, f"{path}{key}.")]
+    if isinstance(value, (list, tuple)):
+        return [bad for i, item in enumerate(value) for bad in _non_finite(item, f"{path}{i}.")]
+    return [path.rstrip(".")] if isinstance(value, float) and not math.isfinite(value) else []
+
+
+def check_finite(settings: RunConfig) -> None:
+    """No setting holds NaN or an infinity."""
+    non_finite = _non_finite(dataclasses.asdict(settings))
+    if non_finite:
+        raise ConfigError(f"{', '.join(non_finite)}: NaN or infinite. Fix: give a finite number.")
+
+
+def check_counts(settings: RunConfig) -> None:
+    """Counts, sizes and intervals are positive (or, where 0 means none, not negative); threads >= 1."""
+    for setting, low in POSITIVE_SETTINGS:
+        value = operator.attrgetter(setting)(settings)
+        _require(value >= low, setting, value, f">= {low}")
+    for setting in NON_NEGATIVE_SETTINGS:
+        value = operator.attrgetter(setting)(settings)
+        _require(value >= 0, setting, value, ">= 0")
+    _require(settings.threads is None or settings.threads >= 1, "threads", settings.threads, ">= 1 or null")
+
+
+def check_ranges(values: Mapping, prefix: str) -> None:
+    """Each of ``values`` named in :data:`ALGO_RANGES` within its range, ``per_hparams`` sets included.
+
+    Examples:
+        >>> try:
+        ...     check_ranges({"expectile": 0.7, "per_hparams": {"antmaze": {"expectile": 1.5}}}, "algo.")
+        ... except ConfigError as error:
+        ...     print(error)
+        algo.per_hparams.antmaze.expectile must be in (0, 1), got 1.5. Fix: set algo.per_hparams.antmaze.expectile to a value in (0, 1).
+    """  # noqa: E501
+    for key, value in values.items():
+        if isinstance(value, Mapping):  # per_hparams: every named set must be valid, not only the one in use
+            check_ranges(value, f"{prefix}{key}.")
+        elif key in ALGO_RANGES and value is not None:  # null: unset where a setting is optional
+            rule = ALGO_RANGES[key]
+            _require(_is_number(value) and rule.valid(value), f"{prefix}{key}", value, rule.words, rule.fix)
+
+
+def check_algo(algo: AlgoConfig) -> None:
+    """The method's settings in range, and its ``target_entropy`` a word or a number."""
+    values = dataclasses.asdict(algo)
+    check_ranges(values, "algo.")
+    if "target_entropy" in values:
+        entropy = values["target_entropy"]
+        _require(
+            entropy in TARGET_ENTROPY_WORDS or _is_number(entropy),
+            "algo.target_entropy",
+            entropy,
+            "auto (-|A|), auto_half (-|A|/2) or a number",
+            "set algo.target_entropy=auto_half (the paper's) or a number such as -3",
+        )
+
+
+def check_network(network: NetworkConfig) -> None:
+    """Every layer width is 1 or more."""
+    for spec in dataclasses.fields(network):
+        widths = getattr(network, spec.name)
+        if spec.name.endswith("_cells"):
+            _require(
+                all(width >= 1 for width in widths),
+                f"network.{spec.name}",
+                widths,
+                "a list of layer widths, each >= 1",
+                f"give widths of 1 or more, e.g. network.{spec.name}=[256,256] ([] for no hidden layer)",
+            )
+
+
+def check_finetune(finetune: FinetuneConfig) -> None:
+    """Online evaluations fall on collector batches' ends, and updates happen (``utd_ratio`` > 0)."""
+    _require(finetune.utd_ratio > 0, "finetune.utd_ratio", finetune.utd_ratio, "> 0")
+    if finetune.eval_every % finetune.frames_per_batch:
+        raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
+
+
+def check_task(settings: RunConfig) -> TaskPair:
+    """What needs the task pair (and so the envs' modules): the data level exists for its family, and
+    relabeled fine-tuning data has DMC physics states to relabel. Returns the pair."""
+    from torchrl_esr.data.collect import project_level
+    from torchrl_esr.envs.registry import DMC_FAMILIES, get_task_pair
+
+    pair = get_task_pair(settings.env.name)
+    dataset = settings.dataset
+    if dataset.kind is DatasetKind.project and not dataset.source:
+        project_level(pair.family, dataset.level)  # a typo is refused before any collection
+    mode = resolve_finetune_data(settings.finetune.data, pair, settings.algo.finetune_data)
+    if mode is FinetuneMode.relabeled and pair.family not in DMC_FAMILIES:
+        raise ConfigError(
+            f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric."
+        )
+    return pair
+
+
+def check_config(settings: RunConfig) -> TaskPair:
+    """Stop at start-up on settings that cannot work; returns the task pair."""
+    check_finite(settings)
+    check_counts(settings)
+    check_algo(settings.algo)
+    check_network(settings.network)
+    check_finetune(settings.finetune)
+    return check_task(settings)
+
+
+def check_learner(settings: RunConfig, *, pretrains: bool) -> None:
+    """What the learner needs: a learner that pre-trains needs pre-training steps or a
+    ``pretrained=`` agent, and offline data (as does one that mixes them into fine-tuning)."""
+    algo = settings.algo.name
+    if pretrains and settings.pretrain.steps == 0 and not settings.pretrained:
+        raise ConfigError(
+            f"pretrain.steps=0 skips pre-training, but algo={algo} learns offline first. "
+            "Fix: set pretrain.steps > 0, or pass pretrained=<path to a pretrained.pt> to fine-tune a "
+            "pre-trained agent."
+        )
+    if settings.dataset.kind is DatasetKind.none:
+        from torchrl_esr.envs import get_task_pair
+
+        pair = get_task_pair(settings.env.name)
+        finetune_data = resolve_finetune_data(settings.finetune.data, pair, settings.algo.finetune_data)
+        if pretrains or finetune_data is not FinetuneMode.online:
+            use = "pre-trains on M_i's data" if pretrains else f"fine-tunes on finetune.data={finetune_data.name}"
+            raise ConfigError(
+                f"dataset=none gives no offline data, but algo={algo} {use}. Fix: choose a dataset "
+                "(dataset=project, the default, or dataset=minari|d4rl|utds dataset.source=...); "
+                "dataset=none is for methods that learn from scratch (algo=sac)."
+            )
+
+
+def resolve_finetune_data(data: FinetuneData, pair: TaskPair, algo_default: FinetuneMode | None = None) -> FinetuneMode:
+    """``auto``: the algorithm's own choice (``algo.finetune_data``) if it has one, else
+    ``online`` when the reward changes and ``symmetric`` when it does not (AntMaze)."""
+    if data is not FinetuneData.auto:
+        return FinetuneMode[data.name]
+    if algo_default is not None:
+        return algo_default
+    return FinetuneMode.online if pair.reward_changes else FinetuneMode.symmetric

@@ -2,6 +2,8 @@
 wrong type stops the composition naming the key, and every schema field is documented."""
 
 import ast
+import inspect
+from enum import Enum
 from pathlib import Path
 
 import pytest
@@ -10,7 +12,8 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
-from torchrl_esr.config import plain_config, run_settings, schema
+from torchrl_esr.config import choices, plain_config, run_settings, schema
+from torchrl_esr.config.choices import ExtraLogger
 from torchrl_esr.config.schema import (
     AWACConfig,
     CQLConfig,
@@ -118,4 +121,15 @@ def test_the_plain_config_is_yaml_and_turns_back_into_the_composed_settings(name
     config = plain_config(cfg)
     assert yaml.safe_load(yaml.safe_dump(config)) == config  # what config.yaml stores: choices by name
     assert run_settings(config) == OmegaConf.to_object(cfg)  # the algo's own schema, the enums restored
-    assert isinstance(run_settings(config).logger.extra, schema.ExtraLogger)
+    assert isinstance(run_settings(config).logger.extra, ExtraLogger)
+
+
+def test_every_choice_is_documented_and_named_by_its_yaml_value():
+    enums = [
+        cls for cls in vars(choices).values() if isinstance(cls, type) and issubclass(cls, Enum) and cls is not Enum
+    ]
+    assert {cls.__name__ for cls in enums} >= {"Ensemble", "FinetuneData", "DatasetKind"}
+    for cls in enums:
+        assert ast.get_docstring(ast.parse(inspect.getsource(cls)).body[0]), cls.__name__
+        for member in cls:
+            assert member.name == member.value, member  # OmegaConf reads a yaml value as a member's name

@@ -13,7 +13,8 @@ import torch
 from data_fakes import drop_checksums, make_episodes
 
 import torchrl_esr.data.project as project
-from torchrl_esr.config.schema import DatasetConfig, DatasetKind
+from torchrl_esr.config.choices import DatasetKind
+from torchrl_esr.config.schema import DatasetConfig
 from torchrl_esr.data import DatasetError
 from torchrl_esr.data.collect import LEVELS, TD3Settings, dataset_id, write_levels
 from torchrl_esr.data.project import collection_lock, ensure_levels, offline_dataset

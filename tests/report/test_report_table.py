@@ -103,7 +103,8 @@ def _run(algo, env, seed, *, offline, online):
     """A ``summary.json`` as :func:`~torchrl_esr.train.summary.run_summary` writes it, from final evaluations."""
     from types import SimpleNamespace
 
-    from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, FinetuneData, RunConfig
+    from torchrl_esr.config.choices import FinetuneData
+    from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, RunConfig
     from torchrl_esr.envs import get_task_pair
     from torchrl_esr.train.loop import Progress
     from torchrl_esr.train.summary import run_summary

@@ -15,7 +15,8 @@ import pytest
 import yaml
 
 import torchrl_esr.report.sweep as sweep_module
-from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, FinetuneData, RunConfig
+from torchrl_esr.config.choices import FinetuneData
+from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, RunConfig
 from torchrl_esr.data.dataset import NO_DATASET
 from torchrl_esr.envs import get_task_pair
 from torchrl_esr.grid_launch import HASH_PREFIX

@@ -8,7 +8,8 @@ import torch
 from recipe_config import settings
 from tensordict import TensorDict
 
-from torchrl_esr.config.schema import AlgoConfig, FinetuneMode, NetworkConfig
+from torchrl_esr.config.choices import FinetuneMode
+from torchrl_esr.config.schema import AlgoConfig, NetworkConfig
 from torchrl_esr.data import (
     OfflineDataset,
     make_finetune_buffer,

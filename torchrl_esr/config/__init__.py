@@ -1,5 +1,6 @@
-"""The typed settings of a run (:mod:`~torchrl_esr.config.schema`) and the few checks types cannot
-express (:mod:`~torchrl_esr.config.checks`).
+"""The typed settings of a run (:mod:`~torchrl_esr.config.schema`), the valid values of its choices
+(:mod:`~torchrl_esr.config.choices`) and the few checks types cannot express
+(:mod:`~torchrl_esr.config.checks`).
 
 Importing it registers the recipe's schema with Hydra's ConfigStore; neither module loads torch.
 """

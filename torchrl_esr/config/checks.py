@@ -16,15 +16,8 @@ import operator
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, NamedTuple
 
-from torchrl_esr.config.schema import (
-    AlgoConfig,
-    DatasetKind,
-    FinetuneConfig,
-    FinetuneData,
-    FinetuneMode,
-    NetworkConfig,
-    RunConfig,
-)
+from torchrl_esr.config.choices import DatasetKind, FinetuneData, FinetuneMode
+from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, NetworkConfig, RunConfig
 from torchrl_esr.errors import ConfigError
 
 if TYPE_CHECKING:

@@ -4,7 +4,7 @@ The yaml files under ``recipes/config/`` stay the override surface; these classe
 schema they are merged onto (registered in Hydra's ConfigStore when this module is
 imported), so a misspelt key or a value of the wrong type stops the run at start-up with
 Hydra's message naming the key. A setting with a fixed set of choices is an :class:`~enum.Enum`
-whose member names are the yaml values, so a value outside them stops the run with Hydra's message
+of :mod:`~torchrl_esr.config.choices`, so a value outside them stops the run with Hydra's message
 naming the key and the valid values. Values live in the yaml files only: every field here is
 ``MISSING`` or ``None``, so nothing is defaulted in code.
 
@@ -22,7 +22,6 @@ the top of the ConfigStore, not in the ``algo`` group, so ``--help`` lists only 
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -30,112 +29,21 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-__all__ = [
-    "ALGO_SCHEMAS",
-    "AlgoConfig",
-    "DatasetKind",
-    "Ensemble",
-    "ExtraLogger",
-    "Feature",
-    "FinetuneData",
-    "FinetuneMode",
-    "Head",
-    "NextFeatures",
-    "PretrainedNormalization",
-    "RunConfig",
-    "Target",
-    "TermReduction",
-    "algo_schema",
-    "plain_config",
-    "register_configs",
-    "run_settings",
-]
+from torchrl_esr.config.choices import (
+    DatasetKind,
+    Ensemble,
+    ExtraLogger,
+    Feature,
+    FinetuneData,
+    FinetuneMode,
+    Head,
+    NextFeatures,
+    PretrainedNormalization,
+    Target,
+    TermReduction,
+)
 
-
-class FinetuneMode(enum.Enum):
-    """What fine-tuning samples (``torchrl_esr.data.buffers``; docs/method.md section 2.5)."""
-
-    online = "online"
-    relabeled = "relabeled"
-    symmetric = "symmetric"
-
-
-class FinetuneData(enum.Enum):
-    """``finetune.data``: a :class:`FinetuneMode`, or ``auto`` (the method's own choice)."""
-
-    auto = "auto"
-    online = "online"
-    relabeled = "relabeled"
-    symmetric = "symmetric"
-
-
-class Ensemble(enum.Enum):
-    """ESR's ensemble structure (``torchrl_esr.modules.make_esr_networks``)."""
-
-    full = "full"
-    shared_sr = "shared_sr"
-    vanilla = "vanilla"
-    all_pairs = "all_pairs"
-
-
-class Head(enum.Enum):
-    """ESR's Q head on psi."""
-
-    mlp = "mlp"
-    linear = "linear"
-
-
-class Feature(enum.Enum):
-    """ESR's basic feature phi."""
-
-    observation = "observation"
-    next_observation = "next_observation"
-    observation_action = "observation_action"
-
-
-class Target(enum.Enum):
-    """Whose target a Q head bootstraps from."""
-
-    independent = "independent"
-    min = "min"
-
-
-class NextFeatures(enum.Enum):
-    """Which psi gives psi(s', a') in the Q target."""
-
-    target = "target"
-    online = "online"
-
-
-class TermReduction(enum.Enum):
-    """How a sample's loss reduces over members, heads and vector entries."""
-
-    sum = "sum"
-    mean = "mean"
-
-
-class DatasetKind(enum.Enum):
-    """Where M_i's dataset comes from (``recipes/config/dataset/``)."""
-
-    project = "project"
-    utds = "utds"
-    d4rl = "d4rl"
-    minari = "minari"
-    none = "none"
-
-
-class ExtraLogger(enum.Enum):
-    """A logger besides the CSV metrics."""
-
-    tensorboard = "tensorboard"
-    wandb = "wandb"
-
-
-class PretrainedNormalization(enum.Enum):
-    """Which observation statistics a ``pretrained=`` run uses."""
-
-    dataset = "dataset"
-    saved = "saved"
+__all__ = ["ALGO_SCHEMAS", "AlgoConfig", "RunConfig", "algo_schema", "plain_config", "register_configs", "run_settings"]
 
 
 @dataclass

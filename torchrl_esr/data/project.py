@@ -29,7 +29,8 @@ from typing import TYPE_CHECKING
 
 from filelock import FileLock, Timeout
 
-from torchrl_esr.config.schema import DatasetConfig, DatasetKind
+from torchrl_esr.config.choices import DatasetKind
+from torchrl_esr.config.schema import DatasetConfig
 from torchrl_esr.data.collect import TD3Settings, collect_levels, dataset_id, project_level
 from torchrl_esr.data.dataset import OfflineDataset, load_dataset
 from torchrl_esr.data.errors import DatasetError

@@ -14,7 +14,8 @@ from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
 from torchrl_esr.config.checks import resolve_finetune_data
-from torchrl_esr.config.schema import AlgoConfig, ExtraLogger, NetworkConfig, RunConfig
+from torchrl_esr.config.choices import ExtraLogger
+from torchrl_esr.config.schema import AlgoConfig, NetworkConfig, RunConfig
 from torchrl_esr.data import (
     OfflineDataset,
     make_finetune_buffer,

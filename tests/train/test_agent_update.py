@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import itertools
 import os
+import statistics
 import subprocess
 import sys
 import warnings
@@ -191,5 +192,7 @@ def test_with_freed_memory_kept_an_update_page_faults_a_fraction_as_often():
         assert done.returncode == 0, done.stderr[-2000:]
         return float(done.stdout.split()[-1])
 
-    kept, default = faults("kept"), faults("default")
-    assert kept < default / 5, (kept, default)  # about 20 against 1,400 an update at these sizes
+    # alternating fresh processes, the median of three each: a loaded machine moves single counts threefold
+    pairs = [(faults("kept"), faults("default")) for _ in range(3)]
+    kept, default = (statistics.median(counts) for counts in zip(*pairs))
+    assert kept < default / 5, pairs  # about 20 against 1,400 an update at these sizes

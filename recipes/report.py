@@ -18,6 +18,8 @@ committed to git, as under ``benchmarks/results/``, ``reports/<name of SWEEP_DIR
 - ``report.json``: the same numbers, every grid point with its status, the curves' IQM and CI;
 - ``curves/<pair>__<level>.png``: IQM online learning curves with shaded confidence intervals, and
   ``curves/all_shared.png`` with every pair and level pooled (IQM over the (pair, seed) runs);
+- with ``--settling``, ``settling.md``: whether each method's pre-training has settled (its offline
+  score and temperature flat over the last 20% of its steps, :mod:`torchrl_esr.report.settling`);
 - with ``--select-against METHOD``, ``selection.md``: the pre-registered choice among the other
   methods against METHOD (:mod:`torchrl_esr.report.selection`), also printed.
 
@@ -45,6 +47,7 @@ from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
 from torchrl_esr.report.archive import PackError
 from torchrl_esr.report.grid import MULTIRUN_FILE, UNFINISHED, scan_sweep
 from torchrl_esr.report.selection import select_variant
+from torchrl_esr.report.settling import format_settling, method_settling, read_settling
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
 from torchrl_esr.report.writing import write_sweep_report
 from torchrl_esr.third_party import quiet_console
@@ -85,6 +88,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--jobs", type=int, default=None, help="with --status: jobs at once; default: the sweep's launcher's"
+    )
+    parser.add_argument(
+        "--settling",
+        action="store_true",
+        help="also write settling.md: whether each method's pre-training settled (torchrl_esr.report.settling)",
     )
     parser.add_argument(
         "--select-against",
@@ -178,6 +186,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         selection = select_variant(data, args.select_against).markdown()
         (out / "selection.md").write_text(selection)
         print(selection)
+    if args.settling:
+        settling = format_settling(method_settling(read_settling(sweep), seed=args.seed))
+        (out / "settling.md").write_text(settling)
+        print(settling)
     counts = data["counts"]
     print(
         f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs{where}; "

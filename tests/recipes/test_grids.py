@@ -297,9 +297,9 @@ def _resolved_subdir(sweep_dir: Path, job: list[str], keys: list[str], settings:
 
 @pytest.mark.parametrize("archive", ARCHIVES, ids=lambda path: path.name)
 def test_archived_grids_restored_resolve_to_their_folders_and_report_as_before(archive, tmp_path):
-    # The archives' folders carry Hydra's names (every non-excluded override). A restored grid's job
-    # resolves its own folder there (resume by rerun), the report places every run, and a point
-    # the archive lacks gets the new name.
+    # The archives of grids run before grid_launch carry Hydra's names (every non-excluded override),
+    # later ones the swept keys' names. A restored grid's job resolves its own folder there (resume by
+    # rerun), the report places every run, and a point the archive lacks gets the new name.
     grid = _restored(archive, tmp_path)
     keys = varied_keys(grid)
     settings = grid.hydra.job.config.override_dirname
@@ -307,7 +307,7 @@ def test_archived_grids_restored_resolve_to_their_folders_and_report_as_before(a
     assert runs
     for run in runs:
         job = yaml.safe_load((run / "overrides.yaml").read_text())
-        assert hydra_dirname(job, settings) == run.name
+        assert run.name in (hydra_dirname(job, settings), point_dirname(job, keys))
         assert _resolved_subdir(tmp_path, job, keys, settings) == run.name
         unseen = [*(o for o in job if not o.startswith("seed=")), "seed=99"]
         assert _resolved_subdir(tmp_path, unseen, keys, settings) == point_dirname(unseen, keys)

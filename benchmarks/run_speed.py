@@ -1,16 +1,18 @@
 """Process time of a shortened ``small`` ESR run: this tree against another commit, interleaved.
 
     MUJOCO_GL=disable python benchmarks/run_speed.py --baseline REF [--repeats 2] [--steps 1000]
-        [--frames 4000] [--out benchmarks/results/local]
+        [--frames 4000] [--current KEY=VALUE ...] [--out benchmarks/results/local]
 
 Both trees run the same command, ``recipes/esr_o2o.py env=reacher scale=small`` with the budgets cut to
 ``--steps`` offline updates and ``--frames`` online frames (an evaluation of 3 episodes at the end of
 each phase and one half-way through fine-tuning), one thread, on the committed ``esr-small`` reacher
 dataset (copied to a scratch folder). The baseline is a ``git worktree`` of ``REF``; each run is a fresh
 process whose ``import torchrl_esr`` resolves to its own tree. Runs alternate (baseline, this tree, then
-the other order), so load from other processes hits both alike. Reported per run: the process's CPU
-time (user + system, from ``getrusage`` of the child) and the phase wall times from its ``summary.json``;
-the table gives medians and the ratio baseline / this tree. Results go to ``<out>/run_speed.{json,md}``.
+the other order), so load from other processes hits both alike. ``--current`` adds overrides to this
+tree's runs only (``--current compile=true``: this tree compiled against the baseline as it ran).
+Reported per run: the process's CPU time (user + system, from ``getrusage`` of the child) and the phase
+wall times from its ``summary.json``; the table gives medians and the ratio baseline / this tree.
+Results go to ``<out>/run_speed.{json,md}``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from torchrl_esr.runs.layout import RunLayout
@@ -34,13 +37,14 @@ DATASET = ROOT / "benchmarks" / "datasets" / "esr-small"
 PAIR_DATASET = "reacher-top_left"
 
 
-def run_command(steps: int, frames: int, run_dir: Path, dataset_root: Path) -> list[str]:
-    """The recipe's command line for one shortened ``small`` run."""
+def run_command(steps: int, frames: int, run_dir: Path, dataset_root: Path, extra: Sequence[str] = ()) -> list[str]:
+    """The recipe's command line for one shortened ``small`` run, with ``extra`` overrides."""
     return [
         sys.executable, "recipes/esr_o2o.py", "env=reacher", "scale=small", "seed=0", "threads=1", "progress=false",
         f"run_dir={run_dir}", f"dataset.root={dataset_root}",
         f"pretrain.steps={steps}", f"pretrain.eval_every={steps}", f"pretrain.checkpoint_every={steps}",
         f"pretrain.log_every={max(1, steps // 10)}", f"finetune.frames={frames}", f"finetune.eval_every={frames // 2}",
+        *extra,
     ]  # fmt: skip
 
 
@@ -65,8 +69,10 @@ def timed_run(tree: Path, command: list[str], run_dir: Path) -> dict:
     }
 
 
-def measure(baseline: Path, current: Path, *, repeats: int, steps: int, frames: int, scratch: Path) -> dict:
-    """Alternate the two trees ``repeats`` times each; every run's figures."""
+def measure(
+    baseline: Path, current: Path, *, repeats: int, steps: int, frames: int, scratch: Path, extra: Sequence[str]
+) -> dict:
+    """Alternate the two trees ``repeats`` times each (``extra`` overrides for ``current``); every run's figures."""
     dataset_root = scratch / "datasets"
     shutil.copytree(DATASET / PAIR_DATASET, dataset_root / "esr-small" / PAIR_DATASET)
     shutil.copy(DATASET / "namespace_metadata.json", dataset_root / "esr-small")
@@ -75,7 +81,8 @@ def measure(baseline: Path, current: Path, *, repeats: int, steps: int, frames: 
         order = (("baseline", baseline), ("current", current))
         for name, tree in order if r % 2 == 0 else order[::-1]:
             run_dir = scratch / f"{name}_{r}"
-            runs[name].append(timed_run(tree, run_command(steps, frames, run_dir, dataset_root), run_dir))
+            command = run_command(steps, frames, run_dir, dataset_root, extra if name == "current" else ())
+            runs[name].append(timed_run(tree, command, run_dir))
             print(f"{name} run {r}: {runs[name][-1]['cpu_seconds']:.0f} s of CPU", flush=True)
     return runs
 
@@ -94,7 +101,8 @@ def markdown(report: dict) -> str:
         f"A shortened `small` ESR run (reacher, {report['steps']} offline updates, {report['frames']} online frames, "
         f"1 thread), {report['repeats']} runs per tree, alternating; medians.",
         "",
-        f"Command: `{report['command']}`; baseline `{report['baseline']}`, this tree `{report['current']}`.",
+        f"Command: `{report['command']}`; baseline `{report['baseline']}`, this tree `{report['current']}`"
+        + (f" with `{' '.join(report['current_overrides'])}`." if report["current_overrides"] else "."),
         "",
         "| | CPU s (process) | wall s | offline phase s | online phase s |",
         "|---|---|---|---|---|",
@@ -117,6 +125,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--repeats", type=int, default=2, help="runs per tree (default 2)")
     parser.add_argument("--steps", type=int, default=1000, help="offline updates (default 1000)")
     parser.add_argument("--frames", type=int, default=4000, help="online frames, whole episodes (default 4000)")
+    parser.add_argument("--current", nargs="*", default=[], metavar="KEY=VALUE", help="overrides for this tree only")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "local")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="run_speed_") as scratch:
@@ -124,8 +133,9 @@ def main(argv: list[str] | None = None) -> dict:
         subprocess.run(["git", "worktree", "add", "--detach", str(baseline), args.baseline], cwd=ROOT, check=True)
         try:
             runs = measure(
-                baseline, ROOT, repeats=args.repeats, steps=args.steps, frames=args.frames, scratch=Path(scratch)
-            )
+                baseline, ROOT, repeats=args.repeats, steps=args.steps, frames=args.frames, scratch=Path(scratch),
+                extra=args.current,
+            )  # fmt: skip
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(baseline)], cwd=ROOT, check=False)
     report = {
@@ -135,6 +145,7 @@ def main(argv: list[str] | None = None) -> dict:
         "repeats": args.repeats,
         "steps": args.steps,
         "frames": args.frames,
+        "current_overrides": args.current,
         "runs": runs,
         "summary": summarize(runs),
     }

@@ -223,9 +223,8 @@ def timed_updates(
         if online:
             plain.freeze()
         calls[f"plain_{phase}"] = lambda plain=plain: plain.update(obs, action, reward, next_obs, not_terminated)
-        if compile:  # both phases compiled, on a CPU too (ESRAgent compiles only fine-tuning there)
+        if compile:
             compiled = esr_agent(case, device, online=online, compile=True)
-            compiled._terms = compiled._compiled_terms()
             calls[f"esr_{phase}_compiled"] = lambda agent=compiled: agent.update(batch, diagnostics=False)
     if with_sac:
         sac = sac_agent(case, device)

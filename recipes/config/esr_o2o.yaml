@@ -13,7 +13,7 @@ defaults:
 
 seed: 0
 device: cpu
-compile: false         # torch.compile the gradient step
+compile: false         # torch.compile the update, both phases: pays for runs of thousands of updates (docs/speed.md)
 progress: true         # tqdm bars
 run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}   # single runs; grids use the sweep folder
 resume: null           # false | true | auto (continue a run with the same config, else start one); null = auto in grids, false otherwise

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import itertools
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -15,13 +16,20 @@ import pytest
 import torch
 import torchrl
 from tensordict import TensorDict
+from torch._inductor.utils import run_and_get_code
 from torchrl.modules import TanhNormal
 from torchrl.modules.distributions.utils import rsample_and_log_prob
 from torchrl.objectives import SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 from train_fakes import random_batch
 
-from torchrl_esr.modules import make_esr_networks, specs_from_dims, tanh_normal_network, tanh_normal_rsample
+from torchrl_esr.modules import (
+    FloatMaskReLU,
+    make_esr_networks,
+    specs_from_dims,
+    tanh_normal_network,
+    tanh_normal_rsample,
+)
 from torchrl_esr.objectives import ESRLoss
 from torchrl_esr.train.agent import ESRAgent, PolyakTargets, adam
 
@@ -153,7 +161,6 @@ def test_fused_adam_agrees_with_single_tensor_adam_to_rounding():
 def test_the_compiled_update_equals_the_eager_one_in_both_phases():
     torch._dynamo.reset()
     eager, compiled = make_agent(), make_agent(compile=True)
-    compiled._terms = compiled._compiled_terms()  # pre-training compiled too, as on CUDA (a CPU compiles fine-tuning)
     for expected, got in in_lockstep(eager, compiled, steps=5):
         for key in ("loss_sr", "loss_qvalue", "loss_actor", "loss_alpha", "q_mean"):
             torch.testing.assert_close(got[key], expected[key], rtol=1e-4, atol=1e-5)
@@ -165,7 +172,7 @@ def test_the_compiled_update_equals_the_eager_one_in_both_phases():
 FAULTS_PER_UPDATE = """
 import resource, sys, torch
 from train_fakes import random_batch
-from torchrl_esr.modules import make_esr_networks, specs_from_dims
+from torchrl_esr.modules import FloatMaskReLU, make_esr_networks, specs_from_dims
 from torchrl_esr.train.agent import ESRAgent
 from torchrl_esr.train.allocator import keep_freed_memory
 torch.set_num_threads(1)
@@ -196,3 +203,21 @@ def test_with_freed_memory_kept_an_update_page_faults_a_fraction_as_often():
     pairs = [(faults("kept"), faults("default")) for _ in range(3)]
     kept, default = (statistics.median(counts) for counts in zip(*pairs))
     assert kept < default / 5, pairs  # about 20 against 1,400 an update at these sizes
+
+
+def relu_mask_kernels_storing_a_bool(agent: ESRAgent) -> list[str]:
+    """The compiled update's kernels that compute a ReLU mask (``threshold_backward``) and write a ``bool`` tensor."""
+    _, sources = run_and_get_code(lambda: agent.update(make_batch(batch=64), diagnostics=False))
+    signatures = (m for source in sources for m in re.finditer(r"^(cpp_fused\w*) = .*?\((\[.*?\])", source, re.M))
+    return [name for name, args in (m.groups() for m in signatures) if "threshold_backward" in name and "bool*" in args]
+
+
+def test_the_compiled_update_saves_no_bool_relu_mask():
+    """The slow bool store of modules/activations.py: nn.ReLU's masks are written as bool, FloatMaskReLU's are not."""
+    torch._dynamo.reset()
+    assert not relu_mask_kernels_storing_a_bool(make_agent(compile=True))
+    torch._dynamo.reset()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(FloatMaskReLU, "forward", lambda self, x: torch.relu(x))
+        control = relu_mask_kernels_storing_a_bool(make_agent(compile=True))
+    assert control, "nn.ReLU's masks are no longer stored as bool: FloatMaskReLU may not be needed any more"

@@ -8,6 +8,7 @@ _EXPORTS = {
     "BasicFeature": "torchrl_esr.modules.features",
     "ESRNetworks": "torchrl_esr.modules.factory",
     "EnsembleLayerNorm": "torchrl_esr.modules.ensemble",
+    "FloatMaskReLU": "torchrl_esr.modules.activations",
     "EnsembleLinear": "torchrl_esr.modules.ensemble",
     "EnsembleMLP": "torchrl_esr.modules.ensemble",
     "QHeadEnsemble": "torchrl_esr.modules.successor",

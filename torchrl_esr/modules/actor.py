@@ -20,6 +20,8 @@ from torchrl.data import TensorSpec
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
 from torchrl.modules.distributions.utils import safetanh_noeps
 
+from torchrl_esr.modules.activations import FloatMaskReLU
+
 
 def make_actor(
     observation_dim: int,
@@ -40,7 +42,7 @@ def make_actor(
             in_features=observation_dim,
             out_features=2 * action_dim,
             num_cells=list(num_cells),
-            activation_class=nn.ReLU,
+            activation_class=FloatMaskReLU,
         ),
         NormalParamExtractor(scale_mapping="biased_softplus_1.0", scale_lb=scale_lb),
     )

@@ -18,6 +18,8 @@ import torch.nn.functional as F
 from tensordict import TensorDictBase
 from torch import nn
 
+from torchrl_esr.modules.activations import FloatMaskReLU
+
 
 def _own_or_given(module: nn.Module, params: TensorDictBase | None, *names: str) -> list[torch.Tensor | None]:
     """The module's own tensors, or the ones of the same names in ``params``.
@@ -108,7 +110,7 @@ class EnsembleMLP(nn.Module):
         out_features: output width of every member.
         num_cells: hidden widths (``()`` makes each member a single affine map).
         layer_norm: LayerNorm after every hidden Linear (the paper's choice).
-        activation: activation class.
+        activation: activation class (ReLU; :class:`FloatMaskReLU` compiles to faster CPU code).
         bias_out: whether the last Linear has a bias (``False`` for ``Q = psi^T w``).
         vectorized: ``True`` evaluates all members in one batched call per layer;
             ``False`` loops over members (same numbers, slower).
@@ -126,7 +128,7 @@ class EnsembleMLP(nn.Module):
         num_cells: Sequence[int] = (256, 256),
         *,
         layer_norm: bool = True,
-        activation: type[nn.Module] = nn.ReLU,
+        activation: type[nn.Module] = FloatMaskReLU,
         bias_out: bool = True,
         vectorized: bool = True,
     ):

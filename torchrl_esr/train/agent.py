@@ -184,9 +184,9 @@ class ESRAgent(LossAgent):
         networks: from :func:`~torchrl_esr.modules.make_esr_networks` (its structure sets the
             loss's ``variant.head_inputs``).
         lr, tau, gamma: Adam's learning rate, the targets' Polyak rate, the discount.
-        compile: ``torch.compile`` the loss terms where it pays (``docs/speed.md``): on a CPU the
-            fine-tuning update only (compiled, pre-training's is slower there), on CUDA both phases,
-            as CUDA graphs. A compiled update draws the eager one's random numbers and equals it to rounding.
+        compile: ``torch.compile`` the loss terms and their backward in both phases (``docs/speed.md``;
+            on CUDA as CUDA graphs). A compiled update draws the eager one's random numbers and equals
+            it to rounding; each phase compiles once, on its first update.
         sequential_updates: one gradient step per network in the order psi, Q heads, actor and
             temperature, each loss computed after the previous step (the authors' released code,
             ``docs/method.md`` section 2b); ``False``: one step on the sum of the losses.
@@ -244,8 +244,7 @@ class ESRAgent(LossAgent):
         self.reinit_actor, self.reinit_qvalue = reinit_actor, reinit_qvalue
         self.finetune_sr = finetune_sr
         super().__init__(loss, networks.actor, lr=lr, tau=tau)
-        self.compile = compile
-        self._terms = self._compiled_terms() if compile and next(loss.parameters()).is_cuda else self._loss_terms
+        self._terms = self._compiled_terms() if compile else self._loss_terms
         self.networks = networks
 
     def _descend(self, value: torch.Tensor) -> None:
@@ -325,8 +324,6 @@ class ESRAgent(LossAgent):
         if not self.carry_optimizer_state:
             super().start_finetuning()
         self.target_updater.refresh()  # a frozen psi's targets stay equal to it
-        if self.compile:  # on a CPU only fine-tuning's update gains from compiling (docs/speed.md)
-            self._terms = self._compiled_terms()
         for parameter in reset:
             self.optimizer.state.pop(parameter, None)  # a carried optimiser forgets what was reset
 

@@ -14,11 +14,15 @@ from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperator
 
+from torchrl_esr.modules.activations import FloatMaskReLU
+
 
 def _mlp(in_features: int, cells: Sequence[int], *, layer_norm: bool = False, out_features: int = 1) -> MLP:
     cells = list(cells)
     norm = {"norm_class": nn.LayerNorm, "norm_kwargs": [{"normalized_shape": c} for c in cells]} if layer_norm else {}
-    return MLP(in_features=in_features, out_features=out_features, num_cells=cells, activation_class=nn.ReLU, **norm)
+    return MLP(
+        in_features=in_features, out_features=out_features, num_cells=cells, activation_class=FloatMaskReLU, **norm
+    )
 
 
 def make_critics(

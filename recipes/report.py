@@ -21,14 +21,27 @@ committed to git, as under ``benchmarks/results/``, ``reports/<name of SWEEP_DIR
 - with ``--settling``, ``settling.md``: whether each method's pre-training has settled (its offline
   score and temperature flat over the last 20% of its steps, :mod:`torchrl_esr.report.settling`);
 - with ``--select-against METHOD``, ``selection.md``: the pre-registered choice among the other
-  methods against METHOD (:mod:`torchrl_esr.report.selection`), also printed.
+  methods against METHOD (:mod:`torchrl_esr.report.selection`), also printed;
+- with ``--coverage``, ``coverage.md`` and ``coverage.png``: a data-coverage sweep's scores per data
+  level and method, and the paper's coverage readings, each judged on them
+  (:mod:`torchrl_esr.report.coverage`).
+
+``--reuse OTHER:METHOD[,METHOD...]`` (repeatable) counts the finished runs of those methods in another
+sweep or archive as this sweep's, in every table, curve and list, and ``report.md`` says so: for
+methods that do not pre-train, whose runs do not depend on an offline budget this sweep varies. A
+reused run whose online phase differs from this sweep's runs' (env pair, dataset, ``finetune``,
+``eval``, ``network``, scale), a method of this sweep's own grid, or one without a finished run there
+is refused, naming the setting (:mod:`torchrl_esr.report.reuse`):
+
+    python recipes/report.py benchmarks/results/claim_settled --reuse benchmarks/results/claim:rlpd,sac
 
 With ``--status`` it writes nothing and prints, in seconds even for a large sweep, each method's
 grid points by status and about how long the rest will take (:mod:`torchrl_esr.report.status`):
 
     python recipes/report.py multirun/exploration_compare --status
 
-Exit status: 0, or with ``--strict`` 1 when some grid point has not finished.
+Exit status: 0, or with ``--strict`` 1 when some grid point has not finished; 2 for a refused
+argument, sweep or reuse.
 See :mod:`torchrl_esr.report.grid` for what counts as missing, running, stopped and failed.
 """
 
@@ -45,7 +58,9 @@ import yaml
 
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
 from torchrl_esr.report.archive import PackError
-from torchrl_esr.report.grid import MULTIRUN_FILE, UNFINISHED, scan_sweep
+from torchrl_esr.report.coverage import CoverageScores, task_names, write_coverage
+from torchrl_esr.report.grid import MULTIRUN_FILE, UNFINISHED, Sweep, scan_sweep
+from torchrl_esr.report.reuse import Reuse, ReuseError, parse_reuse, reuse_runs
 from torchrl_esr.report.selection import select_variant
 from torchrl_esr.report.settling import format_settling, method_settling, read_settling
 from torchrl_esr.report.status import format_progress, grid_progress, launcher_jobs
@@ -93,6 +108,18 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "--settling",
         action="store_true",
         help="also write settling.md: whether each method's pre-training settled (torchrl_esr.report.settling)",
+    )
+    parser.add_argument(
+        "--coverage",
+        action="store_true",
+        help="also write coverage.md and coverage.png: the paper's data-coverage readings judged on the sweep",
+    )
+    parser.add_argument(
+        "--reuse",
+        metavar="SWEEP:METHOD[,METHOD...]",
+        action="append",
+        default=[],
+        help="count the finished runs of METHOD in another sweep or archive as this sweep's (repeatable)",
     )
     parser.add_argument(
         "--select-against",
@@ -143,6 +170,31 @@ def output_folder(sweep_dir: Path, out: Path | None) -> tuple[Path, str]:
 _WHAT_TO_PASS = "pass a grid's sweep folder (multirun/<experiment>) or its archive (benchmarks/results/<experiment>)."
 
 
+def with_reused_runs(sweep: Sweep, specs: Sequence[str]) -> tuple[Sweep, list[Reuse]]:
+    """``sweep`` with the runs each ``--reuse`` spec names; raises ReuseError or PackError on a refusal."""
+    reused = []
+    for spec in specs:
+        reuse = parse_reuse(spec)
+        if not reuse.sweep.is_dir():
+            raise ReuseError(f"--reuse {spec}: {reuse.sweep}: no such folder; {_WHAT_TO_PASS}")
+        sweep, reuse = reuse_runs(sweep, reuse, scan_sweep(reuse.sweep))
+        reused.append(reuse)
+    return sweep, reused
+
+
+def write_coverage_report(data: dict, tasks: tuple[str, str], out: Path, args, command: str) -> int:
+    """Write coverage.md and coverage.png beside the report; 2 (and why, on stderr) for a sweep it cannot read."""
+    try:
+        scores = CoverageScores(data, reps=args.reps, confidence=args.confidence, seed=args.seed)
+    except ValueError as err:
+        print(err, file=sys.stderr)
+        return 2
+    coverage = write_coverage(scores, tasks, out, command=command)
+    if not args.quiet:
+        print(coverage)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     quiet_console()
@@ -152,8 +204,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{args.sweep_dir}: no such folder; {_WHAT_TO_PASS}", file=sys.stderr)
         return 2
     try:
-        sweep = scan_sweep(args.sweep_dir, skip=out)
-    except PackError as err:
+        own = scan_sweep(args.sweep_dir, skip=out)
+        sweep, reused = with_reused_runs(own, args.reuse)
+    except (PackError, ReuseError) as err:
         print(err, file=sys.stderr)
         return 2
     if not sweep.records:
@@ -163,7 +216,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     if args.status:
-        return print_status(sweep, args.jobs)
+        return print_status(own, args.jobs)
     methods = sorted({record.point.method for record in sweep.records})
     if args.select_against is not None and args.select_against not in methods:
         print(
@@ -172,13 +225,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    command = "python recipes/report.py " + " ".join(argv)
     text, data = write_sweep_report(
         sweep,
         out,
         reps=args.reps,
         confidence=args.confidence,
         seed=args.seed,
-        command="python recipes/report.py " + " ".join(argv),
+        command=command,
+        reused=reused,
     )
     if not args.quiet:
         print(text)
@@ -187,9 +242,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         (out / "selection.md").write_text(selection)
         print(selection)
     if args.settling:
-        settling = format_settling(method_settling(read_settling(sweep), seed=args.seed))
+        settling = format_settling(method_settling(read_settling(own), seed=args.seed))
         (out / "settling.md").write_text(settling)
         print(settling)
+    if args.coverage and write_coverage_report(data, task_names(sweep), out, args, command) != 0:
+        return 2
     counts = data["counts"]
     print(
         f"wrote {out}/report.md, report.json and {len(data['curves'])} curve PNGs{where}; "

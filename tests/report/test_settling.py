@@ -68,9 +68,9 @@ def test_flat_scores_and_a_steady_alpha_settle_a_trend_or_a_moving_alpha_do_not(
     assert "| one | 1 | 5.0 | 1.00-1.00 | one seed: not judged |" in table
 
 
-def write_run(sweep, algo, seed, evals):
+def write_run(sweep, algo, seed, evals, level="medium-replay"):
     """A finished grid point with offline evaluations logged through torchrl's CSVLogger."""
-    run = sweep / f"algo={algo},seed={seed}"
+    run = sweep / f"algo={algo},seed={seed},dataset.level={level}"
     logger = CSVLogger(exp_name="metrics", log_dir=str(run / "logs"))
     for step, value in evals:
         logger.log_scalar(SCORE, value, step=step)
@@ -80,7 +80,7 @@ def write_run(sweep, algo, seed, evals):
         "seed": seed,
         "env": {"name": "reacher"},
         "algo": {"name": algo},
-        "dataset": {"kind": "project", "level": "medium-replay"},
+        "dataset": {"kind": "project", "level": level},
     }
     (run / "config.yaml").write_text(yaml.safe_dump(config))
     (run / "overrides.yaml").write_text(yaml.safe_dump([f"algo={algo}", f"seed={seed}"]))
@@ -99,3 +99,12 @@ def test_a_sweep_and_its_pack_give_the_same_figures(tmp_path):
     assert sorted(from_folders, key=lambda r: r.seed) == sorted(from_pack, key=lambda r: r.seed)
     assert len(from_pack) == 2 and {run.score_change for run in from_pack} == {2.0}  # (80, 100]: 10 against (60, 80]: 8
     assert {run.alpha_ratio for run in from_pack} == {1.0}
+
+
+def test_in_a_sweep_of_several_levels_each_level_of_a_method_is_judged_on_its_own(tmp_path):
+    sweep = tmp_path / "sweep"
+    for level, offset in (("expert", 0.0), ("replay", 5.0)):
+        write_run(sweep, "esr", 0, [(step, step / 10 + offset) for step in range(20, 101, 20)], level=level)
+    runs = read_settling(scan_sweep(sweep))
+    assert sorted((run.method, run.seed) for run in runs) == [("esr · expert", 0), ("esr · replay", 0)]
+    assert [method.change_interval for method in method_settling(runs)] == [None, None]  # one seed each

@@ -107,13 +107,15 @@ class GridPoint:
 
 @dataclass
 class RunRecord:
-    """A grid point and what its folder holds (``path`` is None for a missing point)."""
+    """A grid point and what its folder holds (``path`` is None for a missing point; ``config`` is the
+    run's resolved ``config.yaml``, empty where it has none)."""
 
     point: GridPoint
     status: str
     path: Path | None = None
     summary: dict | None = None
     note: str | None = None
+    config: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -318,8 +320,11 @@ def read_run(run: str | os.PathLike, variant_keys: Sequence[str] = (), defaults:
     config = _read_config(layout)
     point = _point_of(layout.path, config, variant_keys, defaults)
     if layout.summary_file.is_file():
-        return _summary_record(point, layout)
-    return _unfinished_record(point, layout, config)
+        record = _summary_record(point, layout)
+    else:
+        record = _unfinished_record(point, layout, config)
+    record.config = config
+    return record
 
 
 def _last_error(path: Path) -> str:

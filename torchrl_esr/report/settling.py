@@ -166,14 +166,17 @@ def _run_folders(sweep: Sweep) -> Iterator[list[tuple[object, Path]]]:
 
 
 def read_settling(sweep: Sweep) -> list[RunSettling]:
-    """:func:`run_settling` of every finished run of ``sweep`` that pre-trained."""
+    """:func:`run_settling` of every finished run of ``sweep`` that pre-trained; in a sweep of several
+    data levels a run's method is named with its level (``esr · expert``), each judged on its own."""
     runs = []
+    levels = {record.point.level for record in sweep.by_status("finished")}
     with _run_folders(sweep) as folders:
         for record, folder in folders:
             steps = int((record.summary.get("offline") or {}).get("gradient_steps") or 0)
             logs = RunLayout(folder).log_dir
+            method = record.point.method if len(levels) == 1 else f"{record.point.method} · {record.point.level}"
             if steps and logs.is_dir():
-                run = run_settling(record.point.method, record.point.seed, read_scalars(logs), steps)
+                run = run_settling(method, record.point.seed, read_scalars(logs), steps)
                 runs.extend([run] if run is not None else [])
     return runs
 

@@ -17,6 +17,7 @@ import numpy as np
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS, aggregate_curves
 from torchrl_esr.report.aggregate_plot import plot_curve_aggregates
 from torchrl_esr.report.grid import STATUSES, RunRecord, Sweep
+from torchrl_esr.report.reuse import Reuse
 from torchrl_esr.report.statistics import (
     ALL_SHARED,
     cell_curves,
@@ -117,23 +118,27 @@ def _finished(sweep: Sweep) -> list[RunRecord]:
     return sorted(sweep.by_status("finished") + extra, key=lambda record: record.point)
 
 
-def _head(sweep: Sweep, counts: Mapping[str, int], command: str | None) -> list[str]:
+def _head(sweep: Sweep, counts: Mapping[str, int], command: str | None, reused: Sequence[Reuse]) -> list[str]:
     return [
         f"# Sweep report: `{sweep.path}`",
         "",
         *([f"`{command}`", ""] if command else []),
-        f"Grid points ({len(sweep.records)}, from {sweep.expected_from}): "
+        f"Grid points ({len(sweep.records)}, from {sweep.expected_from}"
+        + (", with the reused runs below" if reused else "")
+        + "): "
         + ", ".join(f"{counts[s]} {s}" for s in STATUSES)
         + ". Score = the evaluation's `score` where the env family has one (success x 100), else `return`.",
         "",
+        *(line for reuse in reused for line in (reuse.sentence(), "")),
     ]
 
 
-def _sweep_data(sweep: Sweep, rows: list[dict]) -> dict:
+def _sweep_data(sweep: Sweep, rows: list[dict], reused: Sequence[Reuse]) -> dict:
     """``report.json`` before its numbers: the grid points with their statuses, the other folders, the runs."""
     return {
         "sweep": str(sweep.path),
         "expected_from": sweep.expected_from,
+        "reused": [reuse.as_dict() for reuse in reused],
         "counts": {status: len(sweep.by_status(status)) for status in STATUSES},
         "points": [
             {
@@ -254,16 +259,18 @@ def write_sweep_report(
     confidence: float = DEFAULT_CONFIDENCE,
     seed: int = 0,
     command: str | None = None,
+    reused: Sequence[Reuse] = (),
 ) -> tuple[str, dict]:
     """Write ``report.md``, ``report.json`` and ``curves/<pair>__<level>.png`` under ``out``
-    (removing the curves of cells an earlier report had and this one has not).
+    (removing the curves of cells an earlier report had and this one has not). ``reused`` says which
+    methods' runs of ``sweep`` come from another sweep (:func:`~torchrl_esr.report.reuse.reuse_runs`).
 
     Returns the Markdown text and the JSON dict that were written.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     kwargs = {"reps": reps, "confidence": confidence, "seed": seed}
-    data = _sweep_data(sweep, [run_row(record) for record in _finished(sweep)])
+    data = _sweep_data(sweep, [run_row(record) for record in _finished(sweep)], reused)
     body = ["No finished run yet: no table.", ""]
     if data["runs"]:
         data.update(_score_numbers(data["runs"], **kwargs))
@@ -271,7 +278,7 @@ def write_sweep_report(
         _remove_stale_curves(out, data["curves"])
         body = _tables(data, notes, reps, confidence)
     text = "\n".join(
-        _head(sweep, data["counts"], command) + body + ["## Runs not in the tables", "", *_status_lines(sweep)]
+        _head(sweep, data["counts"], command, reused) + body + ["## Runs not in the tables", "", *_status_lines(sweep)]
     )
     (out / "report.md").write_text(text)
     (out / "report.json").write_text(json.dumps(data, indent=2))

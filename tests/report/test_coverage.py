@@ -1,0 +1,138 @@
+"""The data-coverage readings judged one by one on fake numbers, and coverage.md / coverage.png written."""
+
+from __future__ import annotations
+
+import pytest
+
+from torchrl_esr.report.coverage import (
+    DOES_NOT_HOLD,
+    HOLDS,
+    NOT_JUDGED,
+    READINGS,
+    WITHIN_NOISE,
+    CoverageScores,
+    write_coverage,
+)
+from torchrl_esr.report.statistics import score_results
+from torchrl_esr.report.table import score_summary
+
+REPS = 100
+ENV = "quadruped_roll_walk"
+# (method, level) -> (offline mean, final online mean), shaped as the paper reads: every reading holds.
+PAPER_LIKE = {
+    ("esr_vanilla", "medium"): (100.0, 100.0),
+    ("esr_vanilla", "medium-replay"): (200.0, 300.0),
+    ("esr_vanilla", "expert"): (50.0, 50.0),
+    ("esr_vanilla", "replay"): (400.0, 400.0),  # offline range 350, online range 350
+    ("esr", "medium"): (300.0, 500.0),
+    ("esr", "medium-replay"): (310.0, 580.0),
+    ("esr", "expert"): (290.0, 400.0),
+    ("esr", "replay"): (320.0, 600.0),  # offline range 30, online range 200; |replay - mr| 20 < |replay - expert| 200
+}
+# Per reading: one mean that breaks its ordering, and one (method, level) it cannot be judged without.
+BROKEN = {
+    "R1": (("esr_vanilla", "replay"), (10.0, 400.0)),  # replay below expert offline
+    "R2": (("esr_vanilla", "expert"), (50.0, 350.0)),  # expert above medium-replay online
+    "R3": (("esr", "expert"), (-100.0, 400.0)),  # esr's offline range 420 > 350
+    "R4": (("esr", "expert"), (290.0, 590.0)),  # expert above medium-replay online
+    "R5": (("esr", "expert"), (290.0, -100.0)),  # esr's online range 700 > 350
+}
+NEEDED = {
+    "R1": ("esr_vanilla", "expert"),
+    "R2": ("esr_vanilla", "medium"),
+    "R3": ("esr", "medium"),
+    "R4": ("esr", "expert"),
+    "R5": ("esr_vanilla", "replay"),
+}
+
+
+def report_data(means: dict, spread: float = 1.0) -> dict:
+    """The report.json numbers of three seeds per (method, level): mean - spread, mean, mean + spread."""
+    rows = []
+    for (method, level), (offline, online) in means.items():
+        for seed, shift in enumerate((-spread, 0.0, spread)):
+            rows.append(
+                {
+                    "env": ENV,
+                    "method": method,
+                    "level": level,
+                    "seed": seed,
+                    "cell": f"{ENV} · {level}",
+                    "offline": offline + shift,
+                    "online": online + shift,
+                    "area": online / 2 + shift,
+                }
+            )
+    kwargs = {"reps": REPS, "seed": 0}
+    return {
+        "runs": rows,
+        "final": score_summary(score_results(rows, "online"), **kwargs),
+        "area_under_curve": score_summary(score_results(rows, "area"), **kwargs),
+    }
+
+
+def judge(key: str, means: dict, spread: float = 1.0):
+    (reading,) = [reading for reading in READINGS if reading.key == key]
+    return reading.judge(CoverageScores(report_data(means, spread), reps=REPS))
+
+
+@pytest.mark.parametrize("key", sorted(BROKEN))
+def test_a_reading_holds_where_its_orderings_hold_and_the_intervals_separate(key):
+    verdict, judged = judge(key, PAPER_LIKE)
+    assert verdict == HOLDS and {one for one, _ in judged} == {HOLDS}
+
+
+@pytest.mark.parametrize("key", sorted(BROKEN))
+def test_a_reading_holds_within_noise_where_the_means_order_but_the_intervals_overlap(key):
+    verdict, judged = judge(key, PAPER_LIKE, spread=400.0)  # same means, seeds 400 apart
+    assert verdict == WITHIN_NOISE and WITHIN_NOISE in {one for one, _ in judged}
+
+
+@pytest.mark.parametrize("key", sorted(BROKEN))
+def test_a_reading_does_not_hold_where_one_ordering_fails_on_the_means(key):
+    cell, means = BROKEN[key]
+    verdict, judged = judge(key, {**PAPER_LIKE, cell: means})
+    assert verdict == DOES_NOT_HOLD and sum(one == DOES_NOT_HOLD for one, _ in judged) >= 1
+
+
+@pytest.mark.parametrize("key", sorted(NEEDED))
+def test_a_reading_is_not_judged_without_a_level_it_needs(key):
+    means = {cell: value for cell, value in PAPER_LIKE.items() if cell != NEEDED[key]}
+    verdict, judged = judge(key, means)
+    assert verdict == NOT_JUDGED and any(numbers.startswith("no finished run for") for _, numbers in judged)
+
+
+def test_one_seed_orders_the_means_but_never_separates():
+    one_seed = report_data(PAPER_LIKE, spread=0.0)
+    one_seed["runs"] = [row for row in one_seed["runs"] if row["seed"] == 1]
+    kwargs = {"reps": REPS, "seed": 0}
+    one_seed["final"] = score_summary(score_results(one_seed["runs"], "online"), **kwargs)
+    verdict, _ = READINGS[0].judge(CoverageScores(one_seed, reps=REPS))
+    assert verdict == WITHIN_NOISE
+
+
+def test_the_numbers_a_reading_rests_on_are_the_means_and_the_bootstrap_ranges():
+    _, (replay_over_expert,) = judge("R1", PAPER_LIKE)
+    assert (
+        replay_over_expert[1].startswith("esr_vanilla replay 400.0 [")
+        and "esr_vanilla expert 50.0 [" in (replay_over_expert[1])
+    )
+    _, ((_, ranges),) = judge("R5", PAPER_LIKE)
+    assert "esr_vanilla range over the levels 350.0 [" in ranges and "esr range over the levels 200.0 [" in ranges
+
+
+def test_coverage_md_tabulates_every_level_and_method_and_the_png_is_drawn(tmp_path):
+    scores = CoverageScores(report_data(PAPER_LIKE), reps=REPS)
+    text = write_coverage(scores, ("roll", "walk"), tmp_path, command="python recipes/report.py X --coverage")
+    assert (tmp_path / "coverage.md").read_text() == text
+    assert "| level | method | seeds | offline on roll | final online on walk | online area on walk |" in text
+    assert "| replay | esr | 3 | 320.0 [" in text and "] | 600.0 [" in text and "] | 300.0 [" in text
+    assert text.count("| **holds** |") == len(READINGS)
+    assert (tmp_path / "coverage.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_sweep_of_several_env_pairs_is_refused():
+    data = report_data(PAPER_LIKE)
+    data["runs"][0] = {**data["runs"][0], "env": "walker_run_jump"}
+    with pytest.raises(ValueError, match="one env pair; this sweep has 2"):
+        CoverageScores(data)

@@ -1,0 +1,349 @@
+"""The paper's data-coverage readings checked point by point: ``recipes/report.py SWEEP --coverage``.
+
+A data-coverage sweep (``experiment=data_coverage_medium``: one env pair, the data levels
+:data:`LEVELS`, vanilla successor features ``esr_vanilla`` and ESR-O2O ``esr``) reproduces the
+paper's Sec. 3 motivating figure and its Sec. 6 offline-performance figure. This module takes the
+sweep report's numbers (:func:`~torchrl_esr.report.writing.write_sweep_report`'s ``report.json``:
+per level and method the mean and its stratified-bootstrap interval over seeds of the offline
+score on M_i, the final online score on M_j and the online area) and judges each reading of
+:data:`READINGS` on them:
+
+- ``holds``: the ordering holds on the means and the intervals separate, each from 2 seeds or more
+  (one seed's interval is its point and measures no noise);
+- ``holds on the means, within noise``: the ordering holds on the means, the intervals overlap;
+- ``does not hold``: some ordering fails on the means;
+- ``not judged``: a level or method the reading needs has no finished run.
+
+A reading is data: a few :class:`Above` comparisons of quantities, a level's mean
+(:class:`LevelMean`, the report's own aggregate), the range of a method's level means
+(:class:`Range`) or the gap between two of them (:class:`Gap`); the intervals of the last two come
+from the same bootstrap over seeds, resampled within each level. :func:`write_coverage` writes
+``coverage.md`` and ``coverage.png`` (offline and online means per level, with their intervals).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
+from torchrl_esr.report.grid import Sweep
+
+__all__ = [
+    "LEVELS",
+    "READINGS",
+    "Above",
+    "CoverageScores",
+    "Gap",
+    "LevelMean",
+    "Range",
+    "Reading",
+    "task_names",
+    "write_coverage",
+]
+
+LEVELS = ("medium", "medium-replay", "expert", "replay")  # the paper's four data levels
+VANILLA, ESR = "esr_vanilla", "esr"
+OFFLINE, ONLINE, AREA = "offline", "online", "area"  # the numbers of a run's report row
+HOLDS, WITHIN_NOISE, DOES_NOT_HOLD, NOT_JUDGED = (
+    "holds",
+    "holds on the means, within noise",
+    "does not hold",
+    "not judged",
+)
+_AGGREGATE_OF = {OFFLINE: ("final", "offline"), ONLINE: ("final", "online"), AREA: ("area_under_curve", "online")}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A quantity's value, its interval and the fewest seeds of a level it rests on."""
+
+    value: float
+    low: float
+    high: float
+    seeds: int
+
+    def __str__(self) -> str:
+        return f"{self.value:.1f} [{self.low:.1f}, {self.high:.1f}]"
+
+
+class CoverageScores:
+    """One env pair's numbers from a sweep report's ``report.json`` dict, per method, level and metric."""
+
+    def __init__(
+        self, data: Mapping, *, reps: int = DEFAULT_REPS, confidence: float = DEFAULT_CONFIDENCE, seed: int = 0
+    ) -> None:
+        """Raises ValueError when the report's runs are not of one env pair."""
+        envs = sorted({row["env"] for row in data["runs"]})
+        if len(envs) != 1:
+            raise ValueError(
+                f"--coverage reads the finished runs of one env pair; this sweep has {len(envs)}"
+                + "".join(f", {env}" for env in envs)
+            )
+        self.env = envs[0]
+        self.data, self.reps, self.confidence, self.seed = data, reps, confidence, seed
+
+    def mean(self, method: str, level: str, metric: str) -> Estimate | None:
+        """The report's mean and interval over seeds, or None without a finished run."""
+        table, phase = _AGGREGATE_OF[metric]
+        cells = (self.data.get(table) or {}).get("algos", {}).get(method, {}).get("envs", {})
+        agg = (cells.get(f"{self.env} · {level}") or {}).get(phase)
+        return None if agg is None else Estimate(agg["mean"], *agg["mean_ci"], agg["seeds"])
+
+    def values(self, method: str, level: str, metric: str) -> np.ndarray:
+        """``[seeds]`` scores of the finished runs (empty without one)."""
+        rows = [r for r in self.data["runs"] if (r["method"], r["level"]) == (method, level)]
+        return np.array([r[metric] for r in rows if r[metric] is not None], dtype=np.float64)
+
+    def spread(
+        self, method: str, levels: Sequence[str], metric: str, statistic: Callable[[np.ndarray], np.ndarray]
+    ) -> Estimate | None:
+        """``statistic`` of the ``[..., levels]`` level means, its interval from a bootstrap over seeds
+        (resampled within each level); None where a level has no finished run."""
+        values = [self.values(method, level, metric) for level in levels]
+        if any(len(v) == 0 for v in values):
+            return None
+        rng = np.random.default_rng(self.seed)
+        resampled = np.stack([rng.choice(v, size=(self.reps, len(v))).mean(axis=1) for v in values], axis=-1)
+        draws = statistic(resampled)  # [reps]
+        tail = (1 - self.confidence) / 2
+        low, high = np.quantile(draws, [tail, 1 - tail])
+        value = statistic(np.array([v.mean() for v in values]))
+        return Estimate(float(value), float(low), float(high), min(len(v) for v in values))
+
+
+@dataclass(frozen=True)
+class LevelMean:
+    """A method's mean score at one data level."""
+
+    method: str
+    level: str
+    metric: str
+
+    def label(self) -> str:
+        return f"{self.method} {self.level}"
+
+    def estimate(self, scores: CoverageScores) -> Estimate | None:
+        return scores.mean(self.method, self.level, self.metric)
+
+
+@dataclass(frozen=True)
+class Range:
+    """The range (max - min) of a method's level means over :data:`LEVELS`."""
+
+    method: str
+    metric: str
+
+    def label(self) -> str:
+        return f"{self.method} range over the levels"
+
+    def estimate(self, scores: CoverageScores) -> Estimate | None:
+        return scores.spread(self.method, LEVELS, self.metric, lambda means: means.max(-1) - means.min(-1))
+
+
+@dataclass(frozen=True)
+class Gap:
+    """The distance between a method's means at two levels."""
+
+    method: str
+    metric: str
+    levels: tuple[str, str]
+
+    def label(self) -> str:
+        return f"{self.method} |{self.levels[0]} - {self.levels[1]}|"
+
+    def estimate(self, scores: CoverageScores) -> Estimate | None:
+        return scores.spread(self.method, self.levels, self.metric, lambda means: abs(means[..., 0] - means[..., 1]))
+
+
+Quantity = LevelMean | Range | Gap
+
+
+@dataclass(frozen=True)
+class Above:
+    """``greater`` above ``smaller``."""
+
+    greater: Quantity
+    smaller: Quantity
+
+    def judge(self, scores: CoverageScores) -> tuple[str, str]:
+        """``(verdict, the numbers it rests on)``."""
+        greater, smaller = self.greater.estimate(scores), self.smaller.estimate(scores)
+        if greater is None or smaller is None:
+            missing = [q.label() for q, e in ((self.greater, greater), (self.smaller, smaller)) if e is None]
+            return NOT_JUDGED, f"no finished run for {' and '.join(missing)}"
+        numbers = f"{self.greater.label()} {greater} > {self.smaller.label()} {smaller}"
+        if greater.value <= smaller.value:
+            return DOES_NOT_HOLD, numbers
+        separate = greater.low > smaller.high and min(greater.seeds, smaller.seeds) > 1
+        return (HOLDS if separate else WITHIN_NOISE), numbers
+
+
+_ORDER = (HOLDS, WITHIN_NOISE, DOES_NOT_HOLD, NOT_JUDGED)  # a reading is as good as its worst comparison
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of the paper: where it is, what it says, and the comparisons that must all hold."""
+
+    key: str
+    section: str
+    claim: str
+    comparisons: tuple[Above, ...]
+
+    def judge(self, scores: CoverageScores) -> tuple[str, list[tuple[str, str]]]:
+        """``(verdict, [(verdict, numbers) per comparison])``."""
+        judged = [comparison.judge(scores) for comparison in self.comparisons]
+        return max((verdict for verdict, _ in judged), key=_ORDER.index), judged
+
+
+def _above_all(method: str, metric: str, higher: Sequence[str], lower: Sequence[str]) -> tuple[Above, ...]:
+    """Each level of ``higher`` above each of ``lower``."""
+    return tuple(Above(LevelMean(method, h, metric), LevelMean(method, low, metric)) for h in higher for low in lower)
+
+
+READINGS = (
+    Reading(
+        "R1",
+        "Sec. 3, pre-training",
+        "for vanilla SR, `replay` data pre-trains better than `expert` (offline score)",
+        _above_all(VANILLA, OFFLINE, ["replay"], ["expert"]),
+    ),
+    Reading(
+        "R2",
+        "Sec. 3, fine-tuning",
+        "for vanilla SR, `replay` and `medium-replay` fine-tune better than `expert` and `medium` (final online score)",
+        _above_all(VANILLA, ONLINE, ["replay", "medium-replay"], ["expert", "medium"]),
+    ),
+    Reading(
+        "R3",
+        "Sec. 6, offline performance",
+        "ESR-O2O's offline scores differ less across the four levels than the baseline's (range of the level means)",
+        (Above(Range(VANILLA, OFFLINE), Range(ESR, OFFLINE)),),
+    ),
+    Reading(
+        "R4",
+        "Sec. 6, fine-tuning",
+        "ESR-O2O on `medium-replay` comes close to `replay` (closer than `expert` comes), and its `expert` "
+        "fine-tuning is below its other levels (final online score)",
+        (
+            Above(Gap(ESR, ONLINE, ("replay", "expert")), Gap(ESR, ONLINE, ("replay", "medium-replay"))),
+            *_above_all(ESR, ONLINE, ["medium", "medium-replay", "replay"], ["expert"]),
+        ),
+    ),
+    Reading(
+        "R5",
+        "the paper's central coverage claim",
+        "the ensemble narrows the coverage gap online: the range across levels of the final online means is "
+        "smaller for ESR-O2O than for vanilla SR",
+        (Above(Range(VANILLA, ONLINE), Range(ESR, ONLINE)),),
+    ),
+)
+
+
+def task_names(sweep: Sweep) -> tuple[str, str]:
+    """The offline and online tasks the sweep's finished runs name (``M_i``, ``M_j`` without one)."""
+    for record in sweep.by_status("finished"):
+        offline, online = record.summary.get("offline") or {}, record.summary.get("online") or {}
+        if offline.get("task") and online.get("task"):
+            return offline["task"], online["task"]
+    return "M_i", "M_j"
+
+
+def _levels(scores: CoverageScores) -> list[str]:
+    """:data:`LEVELS`, then any other level the sweep ran."""
+    found = {row["level"] for row in scores.data["runs"]}
+    return [*LEVELS, *sorted(found - set(LEVELS))]
+
+
+def _methods(scores: CoverageScores) -> list[str]:
+    found = {row["method"] for row in scores.data["runs"]}
+    return [*(m for m in (VANILLA, ESR) if m in found), *sorted(found - {VANILLA, ESR})]
+
+
+def _score_table(scores: CoverageScores, labels: Mapping[str, str]) -> list[str]:
+    lines = [
+        "| level | method | seeds | " + " | ".join(labels.values()) + " |",
+        "|---|---|---|" + "---|" * len(labels),
+    ]
+    for level in _levels(scores):
+        for method in _methods(scores):
+            estimates = [scores.mean(method, level, metric) for metric in labels]
+            seeds = max((e.seeds for e in estimates if e is not None), default=0)
+            cells = ["—" if e is None else str(e) for e in estimates]
+            lines.append(f"| {level} | {method} | {seeds} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _reading_lines(scores: CoverageScores) -> list[str]:
+    lines = ["| reading | section | claim | verdict |", "|---|---|---|---|"]
+    details = []
+    for reading in READINGS:
+        verdict, judged = reading.judge(scores)
+        lines.append(f"| {reading.key} | {reading.section} | {reading.claim} | **{verdict}** |")
+        details += [f"### {reading.key}: {verdict}", ""]
+        details += [f"- {numbers}: {one}" for one, numbers in judged] + [""]
+    return [*lines, "", *details]
+
+
+def _plot(scores: CoverageScores, labels: Mapping[str, str], png: Path) -> None:
+    """Two panels, the offline and the final online score: bars per level and method, interval whiskers."""
+    levels, methods = _levels(scores), _methods(scores)
+    fig = Figure(figsize=(11.0, 4.0))
+    axes = fig.subplots(1, 2)
+    width = 0.8 / len(methods)
+    for ax, metric in zip(axes, (OFFLINE, ONLINE)):
+        for i, method in enumerate(methods):
+            estimates = [scores.mean(method, level, metric) for level in levels]
+            x = np.arange(len(levels)) + (i - (len(methods) - 1) / 2) * width
+            means = np.array([np.nan if e is None else e.value for e in estimates])
+            whiskers = np.array([[0.0, 0.0] if e is None else [e.value - e.low, e.high - e.value] for e in estimates])
+            ax.bar(x, means, width, yerr=whiskers.T, capsize=3, label=method, color=f"C{i}")
+        ax.set_xticks(np.arange(len(levels)), levels)
+        ax.set_xlim(-0.5, len(levels) - 0.5)  # a level without runs keeps its place
+        ax.set_title(labels[metric])
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel(f"mean score, whiskers: {scores.confidence:.0%} CI over seeds")
+    axes[1].legend(fontsize="small")
+    fig.suptitle(f"{scores.env}: data coverage")
+    fig.savefig(png, dpi=120, bbox_inches="tight")
+
+
+def write_coverage(
+    scores: CoverageScores, tasks: tuple[str, str], out: str | os.PathLike, command: str | None = None
+) -> str:
+    """Write ``coverage.md`` and ``coverage.png`` under ``out``; returns the Markdown text."""
+    out = Path(out)
+    offline, online = tasks
+    labels = {OFFLINE: f"offline on {offline}", ONLINE: f"final online on {online}", AREA: f"online area on {online}"}
+    text = "\n".join(
+        [
+            f"# Data coverage: `{scores.env}`, pre-trained on {offline}, fine-tuned on {online}",
+            "",
+            *([f"`{command}`", ""] if command else []),
+            f"Mean [{scores.confidence:.0%} CI] over seeds (stratified bootstrap, {scores.reps} replications, as in "
+            "report.md): the offline score at the end of pre-training, the final online score, and the online area "
+            "(the online score averaged over the online evaluations).",
+            "",
+            *_score_table(scores, labels),
+            "",
+            "![coverage](coverage.png)",
+            "",
+            "## The paper's readings",
+            "",
+            f"`{HOLDS}`: the ordering holds on the means and the {scores.confidence:.0%} CIs separate (each from 2 "
+            f"seeds or more); `{WITHIN_NOISE}`: the CIs overlap; `{DOES_NOT_HOLD}`: an ordering fails on the means; "
+            f"`{NOT_JUDGED}`: a level or method without finished runs. Ranges and gaps: of the level means, their "
+            "CIs from a bootstrap over seeds within each level (torchrl_esr/report/coverage.py).",
+            "",
+            *_reading_lines(scores),
+        ]
+    )
+    (out / "coverage.md").write_text(text)
+    _plot(scores, labels, out / "coverage.png")
+    return text

@@ -1,0 +1,158 @@
+"""Runs of another sweep counted as this sweep's: ``recipes/report.py SWEEP --reuse OTHER:rlpd,sac``.
+
+A grid that varies only the offline phase (``claim_settled``: the claim at 10x its offline budget)
+need not run again the methods that do not pre-train (RLPD, SAC from scratch): their runs do not
+depend on the offline budget, so the finished runs of the grid that has them (``claim``) stand
+for them. That is sound only where those runs saw what this sweep's runs see online, so each
+reused run is compared with this sweep's own runs of its pair and level (with all of them where
+none is of its pair and level), setting by setting, on
+the stored ``config.yaml`` of both: :data:`ONLINE_SECTIONS` (the env pair, the dataset that the
+online phase may sample, the fine-tuning, evaluation and network settings, and the scale). A
+difference, a reused method that pre-trained, one that also belongs to this sweep's own grid, or
+one without a finished run there is refused with a :class:`ReuseError` naming the fix.
+
+The other sweep is read as any sweep (:func:`~torchrl_esr.report.grid.scan_sweep`, its folders or
+its pack); nothing is copied between the two.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from torchrl_esr.report.grid import RunRecord, Sweep
+
+__all__ = ["ONLINE_SECTIONS", "Reuse", "ReuseError", "parse_reuse", "reuse_runs"]
+
+ONLINE_SECTIONS = ("env", "dataset", "finetune", "eval", "network", "scale_name")
+SOUNDNESS = "they do not pre-train, so their runs do not depend on this sweep's offline budget"
+
+
+class ReuseError(ValueError):
+    """A reuse that would count runs unlike this sweep's, with the setting, both values and the fix."""
+
+
+@dataclass(frozen=True)
+class Reuse:
+    """Methods whose finished runs are taken from another sweep; ``runs`` counts them once taken."""
+
+    sweep: Path
+    methods: tuple[str, ...]
+    runs: int = 0
+
+    def sentence(self) -> str:
+        """The line of ``report.md`` that says where those runs come from and why that is sound."""
+        return (
+            f"Runs of {', '.join(self.methods)} ({self.runs} finished) come from `{self.sweep}` (`--reuse`): "
+            f"{SOUNDNESS}; their {', '.join(ONLINE_SECTIONS)} settings equal this sweep's runs' (checked)."
+        )
+
+    def as_dict(self) -> dict:
+        return {"sweep": str(self.sweep), "methods": list(self.methods), "runs": self.runs, "why": SOUNDNESS}
+
+
+def parse_reuse(text: str) -> Reuse:
+    """``SWEEP:METHOD[,METHOD...]`` as a :class:`Reuse`."""
+    sweep, _, methods = text.rpartition(":")
+    names = tuple(name for name in methods.split(",") if name)
+    if not sweep or not names:
+        raise ReuseError(f"--reuse {text}: give SWEEP:METHOD[,METHOD...], e.g. benchmarks/results/claim:rlpd,sac")
+    return Reuse(Path(sweep), names)
+
+
+def _flat(config: Mapping, prefix: str = "") -> Iterator[tuple[str, object]]:
+    """``(dotted key, value)`` of every leaf of a nested config."""
+    for key, value in config.items():
+        if isinstance(value, Mapping) and value:
+            yield from _flat(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
+def _online_settings(config: Mapping) -> dict[str, object]:
+    return dict(_flat({section: config.get(section) for section in ONLINE_SECTIONS}))
+
+
+_ABSENT = "(absent)"
+
+
+def _first_difference(reused: RunRecord, own: Sequence[RunRecord]) -> str | None:
+    """The first setting of :data:`ONLINE_SECTIONS` in which ``reused`` differs from one of ``own``, and how
+    many others differ."""
+    theirs = _online_settings(reused.config)
+    for record in own:
+        mine = _online_settings(record.config)
+        keys = [*mine, *(key for key in theirs if key not in mine)]
+        differ = [key for key in keys if mine.get(key, _ABSENT) != theirs.get(key, _ABSENT)]
+        if differ:
+            key, others = differ[0], len(differ) - 1
+            return (
+                f"`{key}` is {mine.get(key, _ABSENT)!r} in this sweep's run `{record.path}` and "
+                f"{theirs.get(key, _ABSENT)!r} in `{reused.path}`"
+                + (f" ({others} more settings differ)" if others else "")
+            )
+    return None
+
+
+def _own_methods(sweep: Sweep) -> set[str]:
+    return {record.point.method for record in sweep.records + sweep.unexpected + sweep.duplicates}
+
+
+def _taken(reuse: Reuse, other: Sweep) -> list[RunRecord]:
+    """The finished runs of ``reuse.methods`` in ``other``, refused when a method has none."""
+    finished = [r for r in other.records + other.unexpected if r.status == "finished"]
+    for method in reuse.methods:
+        if not any(record.point.method == method for record in finished):
+            found = sorted({record.point.method for record in finished}) or ["none"]
+            raise ReuseError(
+                f"--reuse {reuse.sweep}:{method}: {method} has no finished run in {reuse.sweep} "
+                f"(its methods with finished runs: {', '.join(found)}); name one of those, or run {method} first."
+            )
+    return [record for record in finished if record.point.method in reuse.methods]
+
+
+def _check(reused: RunRecord, sweep: Sweep, reuse: Reuse) -> None:
+    """Refuse a reused run that pre-trained, or whose online phase differs from this sweep's own runs'."""
+    what = f"--reuse {reuse.sweep}:{reused.point.method}"
+    steps = int(((reused.summary or {}).get("offline") or {}).get("gradient_steps") or 0)
+    if steps:
+        raise ReuseError(
+            f"{what}: `{reused.path}` pre-trained ({steps} offline steps), so it depends on the offline phase "
+            f"this sweep varies; reuse only methods that do not pre-train, or run {reused.point.method} in this sweep."
+        )
+    begun = [r for r in sweep.records if r.config]
+    if not begun:
+        raise ReuseError(
+            f"{what}: no run of this sweep ({sweep.path}) has a config.yaml to compare `{reused.path}` with; "
+            "reuse runs once one of this sweep's runs has begun."
+        )
+    same_cell = [r for r in begun if r.point.cell == reused.point.cell]
+    difference = _first_difference(reused, same_cell or begun)
+    if difference is not None:
+        raise ReuseError(
+            f"{what}: {difference}; the online phase differs, so those runs would not be this sweep's. Reuse a "
+            f"sweep run with this sweep's settings, or run {reused.point.method} in this sweep."
+        )
+
+
+def reuse_runs(sweep: Sweep, reuse: Reuse, other: Sweep) -> tuple[Sweep, Reuse]:
+    """``sweep`` with the finished runs of ``reuse.methods`` from ``other`` among its records, checked.
+
+    Returns the merged sweep and ``reuse`` with its count of runs taken.
+
+    Raises:
+        ReuseError: when a method is also this sweep's own, has no finished run in ``other``, or a run
+            of it pre-trained or differs from this sweep's runs in a setting of :data:`ONLINE_SECTIONS`.
+    """
+    shared = sorted(set(reuse.methods) & _own_methods(sweep))
+    if shared:
+        raise ReuseError(
+            f"--reuse {reuse.sweep}:{','.join(reuse.methods)}: {', '.join(shared)} already in {sweep.path}'s own "
+            "grid; reuse only methods this sweep does not run (drop them from --reuse)."
+        )
+    taken = _taken(reuse, other)
+    for record in taken:
+        _check(record, sweep, reuse)
+    merged = replace(sweep, records=sorted(sweep.records + taken, key=lambda record: record.point))
+    return merged, replace(reuse, runs=len(taken))

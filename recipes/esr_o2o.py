@@ -29,7 +29,7 @@ from torchrl_esr.train.run import exit_on_user_error, open_run
 def main(cfg: DictConfig) -> None:
     started = time.perf_counter()
     quiet_console()
-    with open_run(plain_config(cfg)) as run, GracefulStop() as stop:
+    with open_run(plain_config(cfg)) as run:
         config = run.config  # plain, as config.yaml stores it; a resumed run goes on with its own settings
         settings = run_settings(config)  # the same, typed: what the package reads
         pair = check_config(settings)  # a failed check leaves no run folder behind
@@ -91,7 +91,10 @@ def main(cfg: DictConfig) -> None:
             shared=shared_pretraining(config, run.threads),
             process_started=started,
         )
-        progress = trainer.run(resume=run.resuming, pretrained=settings.pretrained, stop=stop)
+        # SIGTERM / SIGUSR2 from here on: a checkpoint, then exit (before: the process ends at once, as
+        # a dataset's collection keeps no checkpoint and writes its datasets in one rename at its end)
+        with GracefulStop() as stop:
+            progress = trainer.run(resume=run.resuming, pretrained=settings.pretrained, stop=stop)
 
         # Report: summary.json and the learning curve
         run.write_summary(run_summary(settings, pair, dataset, progress))

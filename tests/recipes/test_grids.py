@@ -547,6 +547,29 @@ def test_a_restored_archived_grid_resumes_by_rerun_training_nothing(tmp_path):
 
 
 @pytest.mark.slow
+def test_sigterm_while_a_run_collects_its_dataset_ends_it_at_once_with_nothing_written(tmp_path):
+    root, run_dir = tmp_path / "datasets", tmp_path / "run"
+    process = subprocess.Popen(
+        [
+            sys.executable, "recipes/esr_o2o.py", *TINY, f"run_dir={run_dir}", f"dataset.root={root}",
+            "dataset.collect_if_missing=true", "dataset.collect_frames=1000000",
+        ],
+        cwd=REPO, env={**os.environ, "MUJOCO_GL": "disable"}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    deadline = time.time() + 300
+    while not list(root.glob(".locks/**/*.lock")):  # the collection holds its lock
+        assert process.poll() is None and time.time() < deadline, "the run ended before collecting"
+        time.sleep(0.05)
+    time.sleep(2.0)  # into the collection's loop
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)  # a million frames would take hours
+    assert process.returncode == -signal.SIGTERM, stderr[-2000:]
+    assert b"stopping at the next checkpoint" not in stderr
+    assert not [path for path in root.rglob("*") if path.is_file() and ".locks" not in path.parts]  # no dataset
+    assert not (run_dir / "checkpoints").exists() or not any((run_dir / "checkpoints").iterdir())
+
+
+@pytest.mark.slow
 def test_sigterm_checkpoints_and_the_requeued_run_ends_equal_to_an_uninterrupted_one(minari_root, tmp_path):
     common = [
         f"dataset.root={minari_root}", "finetune.frames=1000", "finetune.eval_every=1000", *TINY,

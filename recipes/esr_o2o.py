@@ -32,12 +32,14 @@ def main(cfg: DictConfig) -> None:
     with open_run(plain_config(cfg)) as run:
         config = run.config  # plain, as config.yaml stores it; a resumed run goes on with its own settings
         settings = run_settings(config)  # the same, typed: what the package reads
-        pair = check_config(settings)  # a failed check leaves no run folder behind
+        check_config(settings)  # the settings alone, before torch loads; a failed check leaves no run folder behind
+        from torchrl_esr.train.task_checks import check_learner, check_task
+
+        pair = check_task(settings)  # what needs the task pair (the envs' registry, with torch)
         if run.finished:
             return print(f"already finished: {run.summary_file}")
 
-        # torch, torchrl and the simulators load here, once the settings are known to be valid
-        from torchrl_esr.config import check_learner
+        # the training stack loads here, once the settings are known to be valid
         from torchrl_esr.report import plot_learning_curve
         from torchrl_esr.train import OfflineToOnline, Schedule, pretrained_io, run_dataset
         from torchrl_esr.train.builders import (

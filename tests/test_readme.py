@@ -16,9 +16,10 @@ from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
 
-from torchrl_esr.config import check_config, run_settings
+from torchrl_esr.config import run_settings
 from torchrl_esr.data.project import collect_command
 from torchrl_esr.envs import get_task_pair
+from torchrl_esr.train.task_checks import check_run
 
 REPO = Path(__file__).resolve().parents[1]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -87,7 +88,7 @@ def _single_point(args: list[str]) -> list[str]:
 @pytest.mark.parametrize("doc, args", commands("recipes/esr_o2o.py"), ids=lambda x: x if isinstance(x, str) else "")
 def test_documented_training_commands_compose_to_a_valid_config(doc, args):
     config = _composed(REPO / "recipes" / "config", "esr_o2o", _single_point(args))
-    check_config(run_settings(config))
+    check_run(run_settings(config))
 
 
 @pytest.mark.parametrize(

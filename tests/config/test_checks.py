@@ -11,9 +11,9 @@ import pytest
 from hydra.errors import ConfigCompositionException
 from recipe_config import composed_cfg, settings
 
-from torchrl_esr.config import check_config, check_learner
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.pipeline import Schedule, segment_frames
+from torchrl_esr.train.task_checks import check_learner, check_run
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -81,7 +81,7 @@ REJECTED_CHOICES = [
 @pytest.mark.parametrize("override, message", REJECTED, ids=[override for override, _ in REJECTED])
 def test_each_rejected_setting_names_itself_and_the_fix(override, message):
     with pytest.raises(ConfigError, match=message) as error:
-        check_config(settings(override))
+        check_run(settings(override))
     assert "Fix:" in str(error.value) or "multiple" in str(error.value)
 
 
@@ -96,7 +96,7 @@ def test_a_choice_outside_its_values_stops_the_composition_naming_the_key_and_th
 
 def test_the_defaults_of_every_scale_pass():
     for scale in ("demo", "small", "paper"):
-        assert check_config(settings(f"scale={scale}")).name == "reacher"
+        assert check_run(settings(f"scale={scale}")).name == "reacher"
 
 
 def _shipped(group: str) -> list[str]:
@@ -106,7 +106,7 @@ def _shipped(group: str) -> list[str]:
 def test_every_algo_config_passes_as_shipped():
     assert len(_shipped("algo")) >= 20
     for algo in _shipped("algo"):
-        check_config(settings(f"algo={algo}"))
+        check_run(settings(f"algo={algo}"))
 
 
 @pytest.mark.parametrize("scale", _shipped("scale"))
@@ -114,7 +114,7 @@ def test_every_env_passes_at_every_scale_and_its_segments_hold_whole_batches(sca
     assert len(_shipped("env")) >= 15
     for env in _shipped("env"):
         run = settings(f"env={env}", f"scale={scale}")
-        pair = check_config(run)
+        pair = check_run(run)
         fine = run.finetune
         schedule = Schedule.from_settings(run, pair)
         assert schedule.segment_frames % fine.frames_per_batch == 0

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from recipe_config import settings
 
-from torchrl_esr.config import check_config
 from torchrl_esr.data import DatasetError, write_dataset
 from torchrl_esr.data.collect import TD3Settings, random_transitions
 from torchrl_esr.errors import ConfigError
@@ -22,6 +21,7 @@ from torchrl_esr.report import read_scalars
 from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.runs.pretrained import read_pretrained
 from torchrl_esr.train.builders import offline_dataset
+from torchrl_esr.train.task_checks import check_run
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = ["scale=tiny", "pretrain.steps=40", "progress=false", "threads=1"]  # tiny: 1 update per 10 frames online
@@ -313,15 +313,15 @@ def test_unknown_env_is_a_clear_command_line_error(tmp_path):
 def test_invalid_settings_stop_at_start_up(override, message):
     run = settings(override)
     if message is None:  # relabelling is fine for the DMC reacher pair
-        assert check_config(run).name == "reacher"
+        assert check_run(run).name == "reacher"
         return
     with pytest.raises(ConfigError, match=message):
-        check_config(run)
+        check_run(run)
 
 
 def test_relabeling_needs_physics():
     with pytest.raises(ConfigError, match="relabeled needs DMC physics"):
-        check_config(settings("env=metaworld_drawer", "finetune.data=relabeled"))
+        check_run(settings("env=metaworld_drawer", "finetune.data=relabeled"))
 
 
 def test_a_bad_setting_prints_its_message_alone_and_a_failed_start_leaves_no_folders(tmp_path):
@@ -354,7 +354,7 @@ def test_the_recipe_checks_its_settings_before_loading_torch():
 def test_missing_dataset_names_the_command_that_makes_it(tmp_path):
     run = settings(f"dataset.root={tmp_path}", "dataset.collect_if_missing=false")
     with pytest.raises(DatasetError, match="python recipes/collect_dataset.py env=reacher"):
-        offline_dataset(run.dataset, check_config(run))
+        offline_dataset(run.dataset, check_run(run))
     assert not any(tmp_path.iterdir())  # nothing was written
 
 
@@ -363,7 +363,7 @@ def test_a_dataset_of_another_env_is_rejected_naming_both_sizes(tmp_path):
     write_dataset("esr/other/data-v0", random_transitions("metaworld", "drawer-close", 1), root=tmp_path)
     run = settings(f"dataset.root={tmp_path}", "dataset.source=esr/other/data-v0")
     with pytest.raises(DatasetError, match="39.*6|6.*39"):
-        offline_dataset(run.dataset, check_config(run))
+        offline_dataset(run.dataset, check_run(run))
 
 
 def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
@@ -381,16 +381,16 @@ def test_a_project_dataset_of_other_collection_settings_is_refused(tmp_path):
         root=tmp_path,
         metadata=metadata,
     )
-    assert offline_dataset(run.dataset, check_config(run)).data.shape[0] == 1000
+    assert offline_dataset(run.dataset, check_run(run)).data.shape[0] == 1000
 
     more_frames = settings(f"dataset.root={tmp_path}", f"dataset.collect_frames={collect.collect_frames + 1000}")
     with pytest.raises(
         DatasetError, match=r"frames: dataset 6000, config 7000.*set dataset.collect_frames.*dataset.namespace="
     ):
-        offline_dataset(more_frames.dataset, check_config(more_frames))
+        offline_dataset(more_frames.dataset, check_run(more_frames))
     wider = settings(f"dataset.root={tmp_path}", "dataset.collect.td3.hidden=512")
     with pytest.raises(DatasetError, match=r"td3.hidden: dataset 128, config 512"):
-        offline_dataset(wider.dataset, check_config(wider))
+        offline_dataset(wider.dataset, check_run(wider))
 
 
 def test_a_new_run_never_overwrites_an_old_one(minari_root, tmp_path):
@@ -418,7 +418,7 @@ def test_every_algo_config_builds_its_agent(algo):
         "network.head_cells=[8]",
         "network.actor_cells=[8]",
     )
-    agent = make_agent(run.algo, run.network, check_config(run))
+    agent = make_agent(run.algo, run.network, check_run(run))
     assert agent.policy is not None
     if algo.startswith("esr"):
         heads = {"esr_vanilla": 2}.get(algo, {"esr_n2": 2, "esr_n4": 4, "esr_n6": 6, "esr_n8": 8}.get(algo, 2))

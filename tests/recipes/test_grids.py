@@ -22,7 +22,7 @@ from hydra.core.override_parser.types import Override
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_esr.config import check_config, plain_config, run_settings
+from torchrl_esr.config import plain_config, run_settings
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
@@ -39,6 +39,7 @@ from torchrl_esr.report.grid import scan_sweep
 from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 from torchrl_esr.runs.run_dir import RESUMABLE_CHANGES, RunDirectory, config_differences
 from torchrl_esr.train.pretraining_identity import pretraining_key
+from torchrl_esr.train.task_checks import check_run
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "recipes" / "config"
@@ -165,7 +166,7 @@ def test_every_grid_point_passes_the_start_up_checks(experiment):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         for point in itertools.product(*axes):
             overrides = [*as_strings(experiment, list(point)), "shared_pretraining=null"]  # a Hydra path otherwise
-            check_config(run_settings(plain_config(compose(config_name="esr_o2o", overrides=overrides))))
+            check_run(run_settings(plain_config(compose(config_name="esr_o2o", overrides=overrides))))
 
 
 def resolved(experiment: str, *overrides: str) -> dict:

@@ -1,6 +1,7 @@
 """The typed settings of a run (:mod:`~torchrl_esr.config.schema`), the valid values of its choices
 (:mod:`~torchrl_esr.config.choices`) and the few checks types cannot express
-(:mod:`~torchrl_esr.config.checks`).
+(:mod:`~torchrl_esr.config.checks`; those that need the task pair are
+:mod:`torchrl_esr.train.task_checks`).
 
 Importing it registers the recipe's schema with Hydra's ConfigStore; neither module loads torch.
 """
@@ -12,9 +13,7 @@ _EXPORTS = {
     "AlgoConfig": "torchrl_esr.config.schema",
     "RunConfig": "torchrl_esr.config.schema",
     "check_config": "torchrl_esr.config.checks",
-    "check_learner": "torchrl_esr.config.checks",
     "plain_config": "torchrl_esr.config.schema",
-    "resolve_finetune_data": "torchrl_esr.config.checks",
     "run_settings": "torchrl_esr.config.schema",
 }
 __all__ = sorted(_EXPORTS)

@@ -3,9 +3,9 @@ anything is written, with a message naming the setting and the fix.
 
 Types and choices are Hydra's to check (:mod:`~torchrl_esr.config.schema`); what is left are
 ranges, relations between settings, and names that are not identifiers (a data level such as
-``medium-replay``, a ``target_entropy`` that is a word or a number). The checks of numbers need no
-torch (a bad setting is reported within a second or two of the command); those that need the task
-pair load the envs.
+``medium-replay``, a ``target_entropy`` that is a word or a number). None needs torch or the envs,
+so a bad setting is reported within a second or two of the command; the checks that need the task
+pair (its data levels, its physics, what the learner needs) are :mod:`torchrl_esr.train.task_checks`.
 """
 
 from __future__ import annotations
@@ -14,14 +14,10 @@ import dataclasses
 import math
 import operator
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
-from torchrl_esr.config.choices import DatasetKind, FinetuneData, FinetuneMode
 from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, NetworkConfig, RunConfig
 from torchrl_esr.errors import ConfigError
-
-if TYPE_CHECKING:
-    from torchrl_esr.envs import TaskPair
 
 __all__ = [
     "ALGO_RANGES",
@@ -31,11 +27,8 @@ __all__ = [
     "check_counts",
     "check_finetune",
     "check_finite",
-    "check_learner",
     "check_network",
     "check_ranges",
-    "check_task",
-    "resolve_finetune_data",
 ]
 
 # (setting, lowest valid value): counts, sizes and intervals that must be positive.
@@ -184,63 +177,11 @@ def check_finetune(finetune: FinetuneConfig) -> None:
         raise ConfigError("finetune.eval_every must be a multiple of finetune.frames_per_batch.")
 
 
-def check_task(settings: RunConfig) -> TaskPair:
-    """What needs the task pair (and so the envs' modules): the data level exists for its family, and
-    relabeled fine-tuning data has DMC physics states to relabel. Returns the pair."""
-    from torchrl_esr.data.collect import project_level
-    from torchrl_esr.envs.registry import DMC_FAMILIES, get_task_pair
-
-    pair = get_task_pair(settings.env.name)
-    dataset = settings.dataset
-    if dataset.kind is DatasetKind.project and not dataset.source:
-        project_level(pair.family, dataset.level)  # a typo is refused before any collection
-    mode = resolve_finetune_data(settings.finetune.data, pair, settings.algo.finetune_data)
-    if mode is FinetuneMode.relabeled and pair.family not in DMC_FAMILIES:
-        raise ConfigError(
-            f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric."
-        )
-    return pair
-
-
-def check_config(settings: RunConfig) -> TaskPair:
-    """Stop at start-up on settings that cannot work; returns the task pair."""
+def check_config(settings: RunConfig) -> None:
+    """Stop at start-up on settings that cannot work, as far as the settings alone say (what needs the
+    task pair: :mod:`torchrl_esr.train.task_checks`)."""
     check_finite(settings)
     check_counts(settings)
     check_algo(settings.algo)
     check_network(settings.network)
     check_finetune(settings.finetune)
-    return check_task(settings)
-
-
-def check_learner(settings: RunConfig, *, pretrains: bool) -> None:
-    """What the learner needs: a learner that pre-trains needs pre-training steps or a
-    ``pretrained=`` agent, and offline data (as does one that mixes them into fine-tuning)."""
-    algo = settings.algo.name
-    if pretrains and settings.pretrain.steps == 0 and not settings.pretrained:
-        raise ConfigError(
-            f"pretrain.steps=0 skips pre-training, but algo={algo} learns offline first. "
-            "Fix: set pretrain.steps > 0, or pass pretrained=<path to a pretrained.pt> to fine-tune a "
-            "pre-trained agent."
-        )
-    if settings.dataset.kind is DatasetKind.none:
-        from torchrl_esr.envs import get_task_pair
-
-        pair = get_task_pair(settings.env.name)
-        finetune_data = resolve_finetune_data(settings.finetune.data, pair, settings.algo.finetune_data)
-        if pretrains or finetune_data is not FinetuneMode.online:
-            use = "pre-trains on M_i's data" if pretrains else f"fine-tunes on finetune.data={finetune_data.name}"
-            raise ConfigError(
-                f"dataset=none gives no offline data, but algo={algo} {use}. Fix: choose a dataset "
-                "(dataset=project, the default, or dataset=minari|d4rl|utds dataset.source=...); "
-                "dataset=none is for methods that learn from scratch (algo=sac)."
-            )
-
-
-def resolve_finetune_data(data: FinetuneData, pair: TaskPair, algo_default: FinetuneMode | None = None) -> FinetuneMode:
-    """``auto``: the algorithm's own choice (``algo.finetune_data``) if it has one, else
-    ``online`` when the reward changes and ``symmetric`` when it does not (AntMaze)."""
-    if data is not FinetuneData.auto:
-        return FinetuneMode[data.name]
-    if algo_default is not None:
-        return algo_default
-    return FinetuneMode.online if pair.reward_changes else FinetuneMode.symmetric

@@ -13,7 +13,6 @@ from pathlib import Path
 from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
-from torchrl_esr.config.checks import resolve_finetune_data
 from torchrl_esr.config.choices import ExtraLogger
 from torchrl_esr.config.schema import AlgoConfig, NetworkConfig, RunConfig
 from torchrl_esr.data import (
@@ -29,6 +28,7 @@ from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.evaluate import BatchedEvaluator, evaluate
 from torchrl_esr.train.pipeline import Buffers, TaskEnvs
 from torchrl_esr.train.registry import agent_builder
+from torchrl_esr.train.task_checks import resolve_finetune_data
 
 
 # ---------------------------------------------------------------------------- data

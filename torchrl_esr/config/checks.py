@@ -25,6 +25,7 @@ __all__ = [
     "check_algo",
     "check_config",
     "check_counts",
+    "check_device",
     "check_finetune",
     "check_finite",
     "check_network",
@@ -123,6 +124,17 @@ def check_counts(settings: RunConfig) -> None:
     _require(settings.threads is None or settings.threads >= 1, "threads", settings.threads, ">= 1 or null")
 
 
+def check_device(settings: RunConfig) -> None:
+    """The recipe trains on the CPU: ``device`` other than ``cpu`` is refused rather than ignored."""
+    if settings.device != "cpu":
+        raise ConfigError(
+            f"device={settings.device}: the recipe trains on the CPU only for now; its envs, buffers and "
+            "networks are not yet placed on another device, and that path has not run on a GPU (the GPU "
+            "update is measured by python benchmarks/update_throughput.py --device cuda --compile). "
+            "Fix: device=cpu."
+        )
+
+
 def check_ranges(values: Mapping, prefix: str) -> None:
     """Each of ``values`` named in :data:`ALGO_RANGES` within its range, ``per_hparams`` sets included.
 
@@ -182,6 +194,7 @@ def check_config(settings: RunConfig) -> None:
     task pair: :mod:`torchrl_esr.train.task_checks`)."""
     check_finite(settings)
     check_counts(settings)
+    check_device(settings)
     check_algo(settings.algo)
     check_network(settings.network)
     check_finetune(settings.finetune)

@@ -413,7 +413,7 @@ class RunConfig:
     seed: int = MISSING
     """the run seed (networks, sampling, collection of online data)"""
     device: str = MISSING
-    """torch device of networks and buffers"""
+    """torch device of networks and buffers: ``cpu`` (another is refused: the recipe's GPU path is not built)"""
     threads: int | None = None
     """intra-op threads; ``null``: the launcher's CPUs per task, else PyTorch's default"""
     compile: bool = MISSING

@@ -94,7 +94,7 @@ def test_reused_runs_are_rows_of_their_method_in_every_table_and_said_so_above_t
 def test_a_reused_run_whose_online_phase_differs_is_refused_naming_the_setting_and_both_values(sweeps):
     mine, other = sweeps
     write_run(other, "sac", 0, 300.0, pretrained=False, utd_ratio=1.0)
-    with pytest.raises(ReuseError, match=r"`finetune.utd_ratio` is 0.5 in this sweep's run .* and 1.0 in .*sac"):
+    with pytest.raises(ReuseError, match=r"`finetune.utd_ratio: 0.5 -> 1.0` \(this sweep's run .* -> .*sac"):
         merged(mine, other, ("rlpd", "sac"))
 
 

@@ -17,11 +17,12 @@ its pack); nothing is copied between the two.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from torchrl_esr.report.grid import RunRecord, Sweep
+from torchrl_esr.runs.run_dir import config_differences
 
 __all__ = ["ONLINE_SECTIONS", "Reuse", "ReuseError", "parse_reuse", "reuse_runs"]
 
@@ -61,37 +62,18 @@ def parse_reuse(text: str) -> Reuse:
     return Reuse(Path(sweep), names)
 
 
-def _flat(config: Mapping, prefix: str = "") -> Iterator[tuple[str, object]]:
-    """``(dotted key, value)`` of every leaf of a nested config."""
-    for key, value in config.items():
-        if isinstance(value, Mapping) and value:
-            yield from _flat(value, f"{prefix}{key}.")
-        else:
-            yield f"{prefix}{key}", value
+def _online_sections(config: Mapping) -> dict:
+    return {section: config.get(section) for section in ONLINE_SECTIONS}
 
 
-def _online_settings(config: Mapping) -> dict[str, object]:
-    return dict(_flat({section: config.get(section) for section in ONLINE_SECTIONS}))
-
-
-_ABSENT = "(absent)"
-
-
-def _first_difference(reused: RunRecord, own: Sequence[RunRecord]) -> str | None:
-    """The first setting of :data:`ONLINE_SECTIONS` in which ``reused`` differs from one of ``own``, and how
-    many others differ."""
-    theirs = _online_settings(reused.config)
+def _differences(reused: RunRecord, own: Sequence[RunRecord]) -> str | None:
+    """Every setting of :data:`ONLINE_SECTIONS` in which ``reused`` differs from the first of ``own`` it
+    differs from (the comparison a resumed run makes, :func:`~torchrl_esr.runs.run_dir.config_differences`)."""
+    theirs = _online_sections(reused.config)
     for record in own:
-        mine = _online_settings(record.config)
-        keys = [*mine, *(key for key in theirs if key not in mine)]
-        differ = [key for key in keys if mine.get(key, _ABSENT) != theirs.get(key, _ABSENT)]
+        differ = config_differences(_online_sections(record.config), theirs)
         if differ:
-            key, others = differ[0], len(differ) - 1
-            return (
-                f"`{key}` is {mine.get(key, _ABSENT)!r} in this sweep's run `{record.path}` and "
-                f"{theirs.get(key, _ABSENT)!r} in `{reused.path}`"
-                + (f" ({others} more settings differ)" if others else "")
-            )
+            return f"{', '.join(f'`{d}`' for d in differ)} (this sweep's run `{record.path}` -> `{reused.path}`)"
     return None
 
 
@@ -128,7 +110,7 @@ def _check(reused: RunRecord, sweep: Sweep, reuse: Reuse) -> None:
             "reuse runs once one of this sweep's runs has begun."
         )
     same_cell = [r for r in begun if r.point.cell == reused.point.cell]
-    difference = _first_difference(reused, same_cell or begun)
+    difference = _differences(reused, same_cell or begun)
     if difference is not None:
         raise ReuseError(
             f"{what}: {difference}; the online phase differs, so those runs would not be this sweep's. Reuse a "

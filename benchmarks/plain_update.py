@@ -5,7 +5,10 @@ ensembles with LayerNorm, a tanh-normal actor), the same losses as ``algo=esr`` 
 entropy backup, psi detached in the Q loss, the actor on the minimum over the heads), one fused Adam step
 and one foreach Polyak lerp: the fewest ops this update can be written in, with no TensorDict, no loss
 module and no options. It is not a second implementation to train with (``ESRLoss`` is that), and it
-is not tested for the same numbers: it times what an update of these shapes costs at least.
+is not tested for the same numbers: it times what an update of these shapes costs at least. With
+``compile=True`` its loss runs under ``torch.compile`` as ``ESRAgent(compile=True)``'s does, with the same
+ReLU (:class:`~torchrl_esr.modules.activations.FloatMaskReLU`), so the compiled floor is compared like
+for like.
 """
 
 from __future__ import annotations
@@ -17,7 +20,10 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from torchrl_esr.modules.activations import FloatMaskReLU
+
 GAMMA, TAU, LR = 0.99, 0.005, 3e-4
+_relu = FloatMaskReLU()  # torch.relu eagerly; no bool mask under torch.compile
 
 
 def _ensemble_mlp(num_members: int, widths: list[int], device: torch.device) -> list[Tensor]:
@@ -44,7 +50,7 @@ def _forward(x: Tensor, params: list[Tensor]) -> Tensor:
         x = torch.baddbmm(bias, x.expand(weight.shape[0], *x.shape[1:]), weight)
         if layer < layers - 1:
             ln_weight, ln_bias = params[4 * layer + 2], params[4 * layer + 3]
-            x = torch.relu(torch.addcmul(ln_bias, F.layer_norm(x, (x.shape[-1],), unit[: x.shape[-1]]), ln_weight))
+            x = _relu(torch.addcmul(ln_bias, F.layer_norm(x, (x.shape[-1],), unit[: x.shape[-1]]), ln_weight))
     return x
 
 
@@ -56,16 +62,31 @@ class PlainESRUpdate:
         num_members: ensemble size n.
         hidden: width of every hidden layer (psi 2 layers, Q head 1, actor 2).
         device: where the parameters live.
+        compile: the loss (forward and, through AOTAutograd, backward) under ``torch.compile``; on CUDA
+            ``mode="reduce-overhead"``, as ``ESRAgent(compile=True)``.
     """
 
-    def __init__(self, observation_dim: int, action_dim: int, num_members: int, hidden: int, device: torch.device):
+    def __init__(
+        self,
+        observation_dim: int,
+        action_dim: int,
+        num_members: int,
+        hidden: int,
+        device: torch.device,
+        compile: bool = False,
+    ):
         self.action_dim = action_dim
+        self._loss = (
+            torch.compile(self.loss, mode="reduce-overhead" if device.type == "cuda" else None)
+            if compile
+            else self.loss
+        )
         self.sf = _ensemble_mlp(num_members, [observation_dim + action_dim, hidden, hidden, observation_dim], device)
         self.q = _ensemble_mlp(num_members, [observation_dim, hidden, 1], device)
         self.sf_target = [p.detach().clone() for p in self.sf]
         self.q_target = [p.detach().clone() for p in self.q]
         self.actor = nn.Sequential(
-            nn.Linear(observation_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(observation_dim, hidden), FloatMaskReLU(), nn.Linear(hidden, hidden), FloatMaskReLU(),
             nn.Linear(hidden, 2 * action_dim),
         ).to(device)  # fmt: skip
         self.log_alpha = torch.zeros((), device=device, requires_grad=True)
@@ -119,7 +140,7 @@ class PlainESRUpdate:
 
     def update(self, obs: Tensor, action: Tensor, reward: Tensor, next_obs: Tensor, not_terminated: Tensor) -> None:
         """Loss, backward, one fused Adam step, one foreach lerp of the targets."""
-        value = self.loss(obs, action, reward, next_obs, not_terminated)
+        value = self._loss(obs, action, reward, next_obs, not_terminated)
         self.optimizer.zero_grad(set_to_none=True)
         value.backward()
         self.optimizer.step()

@@ -1,7 +1,7 @@
 """Gradient updates per second of the project's updates against their floors, as ratios.
 
     MUJOCO_GL=disable python benchmarks/update_throughput.py [--quick] [--threads 1] [--device cpu|cuda]
-        [--compile] [--cases small paper_walker paper_quadruped] [--out DIR]
+        [--compile] [--rounds 9] [--cases small paper_walker paper_quadruped] [--out DIR]
 
 For each case (``small``: reacher sizes, n=6, 128 wide, the ``small`` scale; ``paper_*``: n=10, 256 wide
 on walker and quadruped sizes), batch 256, it times side by side, in rounds whose order rotates:
@@ -12,12 +12,13 @@ on walker and quadruped sizes), batch 256, it times side by side, in rounds whos
   AOTAutograd compiling their backward; on CUDA ``mode="reduce-overhead"``, CUDA graphs);
 - ``sac``: the project's SAC from scratch (``algo=sac``: TorchRL's ``SACLoss``, twin critics);
 - ``plain_offline`` / ``plain_online``: ``benchmarks/plain_update.py``, the same networks and losses in
-  plain PyTorch with a fused Adam step (the floor a lean eager update can reach);
+  plain PyTorch with a fused Adam step (the floor a lean eager update can reach); with ``--compile`` also
+  ``plain_*_compiled``, its loss under ``torch.compile`` (the floor a compiled update can reach);
 - ``matmuls_offline`` / ``matmuls_online``: only the matrix products of one ``esr`` update (forward and
   backward), recorded at dispatch and replayed on fresh tensors of the same shapes and strides.
 
 Reported: updates/s (medians over rounds), each update's speed as a fraction of its matmuls replayed alone
-(``t matmuls / t update``), and the FLOP limit (matmul FLOPs of one update at the machine's measured
+(``t matmuls / t update``, paired within each round: the median and the range of the rounds' ratios), and the FLOP limit (matmul FLOPs of one update at the machine's measured
 float32 peak, a ``2048^2`` matmul on CPU). The ``targets`` of issue 32 are checked on the ``small`` case
 (and on CUDA the paper-size updates/s). Results go to ``<out>/update_throughput.{json,md}`` (``--out``
 defaults to ``benchmarks/results/local``, so a look does not rewrite the committed figures).
@@ -206,29 +207,45 @@ def peak_flops(device: torch.device, rounds: int) -> float:
     return statistics.median(2 * size**3 / seconds_per_call(lambda: a @ b, 2, device) for _ in range(rounds))
 
 
+def hot_path_update(agent, batch: TensorDict) -> Callable[[], None]:
+    """``agent.update(batch)`` as the training loop calls it between logging steps (no diagnostics)."""
+    return lambda: agent.update(batch, diagnostics=False)
+
+
 def timed_updates(
     case: Case, device: torch.device, *, compile: bool, with_sac: bool
 ) -> dict[str, Callable[[], object]]:
-    """Every configuration of ``case`` as a no-argument call (one update each)."""
+    """Every configuration of ``case`` as a no-argument call (one update each).
+
+    Each update has its own copy of the batch: the losses write into it (``td_error``, SAC's ``loc`` and
+    ``scale``), and a key another loss added would fail a compiled update's guards and recompile it.
+    """
     batch = make_batch(case, device)
     obs, action = batch["observation"], batch["action"]
     reward, next_obs = batch["next", "reward"].squeeze(-1), batch["next", "observation"]
     not_terminated = (~batch["next", "terminated"]).squeeze(-1).float()
+    plain_sizes = (case.observation_dim, case.action_dim, case.num_members, case.hidden)
     calls = {}
     for phase, online in (("offline", False), ("online", True)):
         agent = esr_agent(case, device, online=online, compile=False)
-        calls[f"esr_{phase}"] = lambda agent=agent: agent.update(batch, diagnostics=False)
+        calls[f"esr_{phase}"] = hot_path_update(agent, batch.clone())
         calls[f"matmuls_{phase}"] = matmul_replay(calls[f"esr_{phase}"], device)
-        plain = PlainESRUpdate(case.observation_dim, case.action_dim, case.num_members, case.hidden, device)
+        plain = PlainESRUpdate(*plain_sizes, device)
         if online:
             plain.freeze()
         calls[f"plain_{phase}"] = lambda plain=plain: plain.update(obs, action, reward, next_obs, not_terminated)
         if compile:
             compiled = esr_agent(case, device, online=online, compile=True)
-            calls[f"esr_{phase}_compiled"] = lambda agent=compiled: agent.update(batch, diagnostics=False)
+            calls[f"esr_{phase}_compiled"] = hot_path_update(compiled, batch.clone())
+            plain = PlainESRUpdate(*plain_sizes, device, compile=True)
+            if online:
+                plain.freeze()
+            calls[f"plain_{phase}_compiled"] = lambda plain=plain: plain.update(
+                obs, action, reward, next_obs, not_terminated
+            )
     if with_sac:
         sac = sac_agent(case, device)
-        calls["sac"] = lambda: sac.update(batch, diagnostics=False)
+        calls["sac"] = hot_path_update(sac, batch.clone())
     return calls
 
 
@@ -256,6 +273,16 @@ def measure_case(case: Case, device: torch.device, *, compile: bool, rounds: int
     return [row for row, _, _ in order]
 
 
+def paired_ratio(numerator: dict, denominator: dict) -> tuple[float, list[float]]:
+    """Median and range over rounds of ``numerator``'s time / ``denominator``'s time in the same round.
+
+    Each round times every configuration back to back, so a round's pair shares the machine's load:
+    the ratio of each pair is steadier than the ratio of two medians on a machine whose load drifts.
+    """
+    ratios = [a / b for a, b in zip(numerator["samples_s"], denominator["samples_s"], strict=True)]
+    return statistics.median(ratios), [min(ratios), max(ratios)]
+
+
 def add_derived(rows: list[dict], peak: float) -> None:
     """Each update's fraction of its matmuls' speed and the FLOP limit in updates/s."""
     at = {(r["case"], r["config"]): r for r in rows}
@@ -263,7 +290,7 @@ def add_derived(rows: list[dict], peak: float) -> None:
         phase = "online" if "online" in row["config"] else "offline"
         matmuls = at.get((row["case"], f"matmuls_{phase}"))
         if row["config"] != "sac" and matmuls is not None:
-            row["fraction_of_matmuls"] = matmuls["seconds_per_update"] / row["seconds_per_update"]
+            row["fraction_of_matmuls"], row["fraction_of_matmuls_range"] = paired_ratio(matmuls, row)
         flops = row["flops_per_update"] or at[(row["case"], f"esr_{phase}")]["flops_per_update"]
         row["flop_limit_updates_per_s"] = peak / flops if flops else None
 
@@ -278,12 +305,13 @@ def check_targets(rows: list[dict], device: torch.device) -> list[dict]:
                 (at[k] for k in ((case, config), (case, f"{config}_compiled")) if k in at),
                 key=lambda r: r["updates_per_s"],
             )
-            value = at[(case, floor)]["seconds_per_update"] / best["seconds_per_update"]
+            value, spread = paired_ratio(at[(case, floor)], best)
             targets.append(
                 {
                     "case": case,
                     "name": f"{name} ({best['config']})",
                     "value": value,
+                    "range": spread,
                     "threshold": threshold,
                     "met": value >= threshold,
                 }
@@ -304,6 +332,10 @@ def check_targets(rows: list[dict], device: torch.device) -> list[dict]:
     return targets
 
 
+def _range(target: dict) -> str:
+    return f" (rounds: {target['range'][0]:.2f}-{target['range'][1]:.2f})" if "range" in target else ""
+
+
 def markdown(report: dict) -> str:
     """The report as Markdown: one table per case, then the targets."""
     s = report["settings"]
@@ -315,7 +347,8 @@ def markdown(report: dict) -> str:
         f"Command: `{s['command']}`",
         "",
         "`of matmuls` = time of the update's matrix products replayed alone / time of the update (1.0: the update "
-        "costs no more than its matmuls); `FLOP limit` = updates/s if the matmuls ran at the peak.",
+        "costs no more than its matmuls), the median of the rounds' paired ratios (their range in parentheses); "
+        "`FLOP limit` = updates/s if the matmuls ran at the peak.",
     ]
     for case in dict.fromkeys(r["case"] for r in report["results"]):
         c = CASES[case]
@@ -326,7 +359,10 @@ def markdown(report: dict) -> str:
         ]
         lines += ["| config | updates/s | of matmuls | FLOP limit | compile s |", "|---|---|---|---|---|"]
         for r in (r for r in report["results"] if r["case"] == case):
-            frac = f"{r['fraction_of_matmuls']:.2f}" if "fraction_of_matmuls" in r else "-"
+            frac = "-"
+            if "fraction_of_matmuls" in r:
+                low, high = r["fraction_of_matmuls_range"]
+                frac = f"{r['fraction_of_matmuls']:.2f} ({low:.2f}-{high:.2f})"
             limit = f"{r['flop_limit_updates_per_s']:.0f}" if r.get("flop_limit_updates_per_s") else "-"
             lines.append(
                 f"| {r['config']} | {r['updates_per_s']:.1f} | {frac} | {limit} | {r.get('compile_seconds', '-')} |"
@@ -334,7 +370,8 @@ def markdown(report: dict) -> str:
     lines += ["", "### Targets", ""]
     for t in report["targets"]:
         lines.append(
-            f"- {t['case']}: {t['name']} = {t['value']:.2f} (target >= {t['threshold']}): **{'met' if t['met'] else 'missed'}**"
+            f"- {t['case']}: {t['name']} = {t['value']:.2f}{_range(t)} (target >= {t['threshold']}): "
+            f"**{'met' if t['met'] else 'missed'}**"
         )
     return "\n".join(lines) + "\n"
 
@@ -344,6 +381,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
     parser.add_argument("--threads", type=int, default=1, help="intra-op CPU threads (default 1)")
     parser.add_argument("--quick", action="store_true", help="the small case only, fewer and shorter rounds")
+    parser.add_argument("--rounds", type=int, default=9, help="interleaved rounds (default 9; --quick: 3)")
     parser.add_argument("--cases", nargs="+", choices=tuple(CASES), help="cases to time (default: all)")
     parser.add_argument(
         "--compile", action="store_true", help="also time compile=true (a minute or more to compile on CPU)"
@@ -354,6 +392,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.threads < 1:
         parser.error(f"--threads {args.threads}: must be 1 or more.")
+    if args.rounds < 1:
+        parser.error(f"--rounds {args.rounds}: must be 1 or more.")
     return args
 
 
@@ -365,7 +405,7 @@ def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(args.threads)
     keep_freed_memory()  # as a training run does (torchrl_esr/train/allocator.py), for every configuration
     cases = args.cases or (["small"] if args.quick else list(CASES))
-    rounds, seconds = (3, 0.2) if args.quick else (5, 0.5)
+    rounds, seconds = (3, 0.2) if args.quick else (args.rounds, 0.5)
     peak = peak_flops(device, rounds)
     rows = []
     for name in cases:
@@ -376,7 +416,7 @@ def run(args: argparse.Namespace) -> dict:
     command = f"python benchmarks/update_throughput.py --threads {args.threads}" + (
         f" --device {args.device}" if device.type != "cpu" else ""
     )
-    command += (" --quick" if args.quick else "") + (" --compile" if args.compile else "")
+    command += (" --quick" if args.quick else f" --rounds {args.rounds}") + (" --compile" if args.compile else "")
     command += f" --cases {' '.join(args.cases)}" if args.cases else ""
     return {
         "settings": {

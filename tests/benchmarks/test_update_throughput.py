@@ -50,6 +50,18 @@ def test_the_plain_floor_trains_the_same_shapes_as_the_project(ut, tiny):
     assert project == plain  # the same matrix products: the floor times the same work
 
 
+def test_the_compiled_plain_floor_computes_the_eager_floors_loss(load_benchmark, monkeypatch):
+    plain_update = load_benchmark("plain_update")
+    monkeypatch.setattr(torch._inductor.config, "fallback_random", True)  # the compiled randn_like draws eager's
+    batch = (torch.randn(16, 4), torch.rand(16, 2) * 2 - 1, torch.randn(16), torch.randn(16, 4), torch.ones(16))
+    losses = []
+    for compile in (False, True):
+        torch.manual_seed(0)
+        floor = plain_update.PlainESRUpdate(4, 2, 2, 8, CPU, compile=compile)
+        losses.append(floor._loss(*batch))
+    assert losses[1].item() == pytest.approx(losses[0].item(), rel=1e-5)
+
+
 def test_main_writes_the_tables_and_the_targets(ut, tiny, tmp_path):
     report = ut.main(["--quick", "--out", str(tmp_path)])
     written = json.loads((tmp_path / "update_throughput.json").read_text())
@@ -57,13 +69,14 @@ def test_main_writes_the_tables_and_the_targets(ut, tiny, tmp_path):
     assert {"esr_offline", "esr_online", "matmuls_offline", "matmuls_online", "plain_offline", "sac"} <= configs
     assert [t["name"].split(" (")[0] for t in report["targets"]] == [t[1] for t in ut.CPU_TARGETS]
     for target in written["targets"]:
-        assert set(target) == {"case", "name", "value", "threshold", "met"}
+        assert set(target) == {"case", "name", "value", "threshold", "met", "range"}
         assert target["met"] == (target["value"] >= target["threshold"])
+        assert target["range"][0] <= target["value"] <= target["range"][1]
     row = next(r for r in written["results"] if r["config"] == "esr_offline")
-    assert row["fraction_of_matmuls"] == pytest.approx(
-        next(r for r in written["results"] if r["config"] == "matmuls_offline")["seconds_per_update"]
-        / row["seconds_per_update"]
-    )
+    matmuls = next(r for r in written["results"] if r["config"] == "matmuls_offline")
+    paired = sorted(m / u for m, u in zip(matmuls["samples_s"], row["samples_s"]))  # 3 rounds under --quick
+    assert row["fraction_of_matmuls"] == pytest.approx(paired[1])
+    assert row["fraction_of_matmuls_range"] == pytest.approx([paired[0], paired[-1]])
     assert "| esr_online |" in (tmp_path / "update_throughput.md").read_text()
 
 

@@ -102,6 +102,24 @@ def test_a_reading_is_not_judged_without_a_level_it_needs(key):
     assert verdict == NOT_JUDGED and any(numbers.startswith("no finished run for") for _, numbers in judged)
 
 
+def test_the_online_readings_are_judged_again_on_the_area_and_only_they():
+    on_area = {reading.key: reading.on_area() for reading in READINGS}
+    assert on_area["R1"] is None and on_area["R3"] is None  # offline readings: no second verdict
+    scores = CoverageScores(report_data(PAPER_LIKE), reps=REPS)
+    for key in ("R2", "R4", "R5"):
+        assert on_area[key].judge(scores)[0] == HOLDS  # PAPER_LIKE's area is online / 2: the same orderings
+    # vanilla expert: final online 50 (below medium-replay's 300), area 175 (above medium-replay's 150)
+    area_broken = report_data(PAPER_LIKE)
+    for row in area_broken["runs"]:
+        if (row["method"], row["level"]) == ("esr_vanilla", "expert"):
+            row["area"] += 150.0
+    area_broken["area_under_curve"] = score_summary(score_results(area_broken["runs"], "area"), reps=REPS, seed=0)
+    scores = CoverageScores(area_broken, reps=REPS)
+    (r2,) = [reading for reading in READINGS if reading.key == "R2"]
+    assert r2.judge(scores)[0] == HOLDS and on_area["R2"].judge(scores)[0] == DOES_NOT_HOLD
+    assert any("esr_vanilla medium-replay 150.0 [" in numbers for _, numbers in on_area["R2"].judge(scores)[1])
+
+
 def test_one_seed_orders_the_means_but_never_separates():
     one_seed = report_data(PAPER_LIKE, spread=0.0)
     one_seed["runs"] = [row for row in one_seed["runs"] if row["seed"] == 1]
@@ -127,7 +145,9 @@ def test_coverage_md_tabulates_every_level_and_method_and_the_png_is_drawn(tmp_p
     assert (tmp_path / "coverage.md").read_text() == text
     assert "| level | method | seeds | offline on roll | final online on walk | online area on walk |" in text
     assert "| replay | esr | 3 | 320.0 [" in text and "] | 600.0 [" in text and "] | 300.0 [" in text
-    assert text.count("| **holds** |") == len(READINGS)
+    assert "| reading | section | claim | verdict | on the online area |" in text
+    assert text.count("**holds** |") == len(READINGS) + 3  # R2, R4, R5 hold on the area too
+    assert "| R1 | " in text and "| **holds** | — |" in text  # an offline reading has no area verdict
     assert (tmp_path / "coverage.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -14,6 +14,12 @@ score on M_i, the final online score on M_j and the online area) and judges each
 - ``does not hold``: some ordering fails on the means;
 - ``not judged``: a level or method the reading needs has no finished run.
 
+The paper reads its fine-tuning claims off learning curves, so every reading stated on the final
+online score is also judged on the online area (the mean over the online evaluations: the whole
+curve, and as many times the evaluation episodes as there are evaluations):
+:meth:`Reading.on_area`, a second verdict column. The readings themselves, fixed before the runs,
+stay as stated.
+
 A reading is data: a few :class:`Above` comparisons of quantities, a level's mean
 (:class:`LevelMean`, the report's own aggregate), the range of a method's level means
 (:class:`Range`) or the gap between two of them (:class:`Gap`); the intervals of the last two come
@@ -25,7 +31,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -201,6 +207,16 @@ class Reading:
         judged = [comparison.judge(scores) for comparison in self.comparisons]
         return max((verdict for verdict, _ in judged), key=_ORDER.index), judged
 
+    def on_area(self) -> Reading | None:
+        """This reading with the online area in place of the final online score; None if it reads no online score."""
+        if not any(q.metric == ONLINE for c in self.comparisons for q in (c.greater, c.smaller)):
+            return None
+
+        def swap(quantity: Quantity) -> Quantity:
+            return replace(quantity, metric=AREA) if quantity.metric == ONLINE else quantity
+
+        return replace(self, comparisons=tuple(Above(swap(c.greater), swap(c.smaller)) for c in self.comparisons))
+
 
 def _above_all(method: str, metric: str, higher: Sequence[str], lower: Sequence[str]) -> tuple[Above, ...]:
     """Each level of ``higher`` above each of ``lower``."""
@@ -281,23 +297,30 @@ def _score_table(scores: CoverageScores, labels: Mapping[str, str]) -> list[str]
 
 
 def _reading_lines(scores: CoverageScores) -> list[str]:
-    lines = ["| reading | section | claim | verdict |", "|---|---|---|---|"]
+    lines = ["| reading | section | claim | verdict | on the online area |", "|---|---|---|---|---|"]
     details = []
     for reading in READINGS:
         verdict, judged = reading.judge(scores)
-        lines.append(f"| {reading.key} | {reading.section} | {reading.claim} | **{verdict}** |")
+        on_area = reading.on_area()
+        area_verdict, area_judged = on_area.judge(scores) if on_area else ("—", [])
+        area_cell = f"**{area_verdict}**" if on_area else area_verdict
+        lines.append(f"| {reading.key} | {reading.section} | {reading.claim} | **{verdict}** | {area_cell} |")
         details += [f"### {reading.key}: {verdict}", ""]
         details += [f"- {numbers}: {one}" for one, numbers in judged] + [""]
+        if on_area:
+            details += [f"On the online area: {area_verdict}", ""]
+            details += [f"- {numbers}: {one}" for one, numbers in area_judged] + [""]
     return [*lines, "", *details]
 
 
 def _plot(scores: CoverageScores, labels: Mapping[str, str], png: Path) -> None:
-    """Two panels, the offline and the final online score: bars per level and method, interval whiskers."""
+    """Three panels, the offline score, the final online score and the online area: bars per level and
+    method, interval whiskers."""
     levels, methods = _levels(scores), _methods(scores)
-    fig = Figure(figsize=(11.0, 4.0))
-    axes = fig.subplots(1, 2)
+    fig = Figure(figsize=(15.0, 4.0))
+    axes = fig.subplots(1, 3)
     width = 0.8 / len(methods)
-    for ax, metric in zip(axes, (OFFLINE, ONLINE)):
+    for ax, metric in zip(axes, (OFFLINE, ONLINE, AREA)):
         for i, method in enumerate(methods):
             estimates = [scores.mean(method, level, metric) for level in levels]
             x = np.arange(len(levels)) + (i - (len(methods) - 1) / 2) * width
@@ -339,7 +362,9 @@ def write_coverage(
             f"`{HOLDS}`: the ordering holds on the means and the {scores.confidence:.0%} CIs separate (each from 2 "
             f"seeds or more); `{WITHIN_NOISE}`: the CIs overlap; `{DOES_NOT_HOLD}`: an ordering fails on the means; "
             f"`{NOT_JUDGED}`: a level or method without finished runs. Ranges and gaps: of the level means, their "
-            "CIs from a bootstrap over seeds within each level (torchrl_esr/report/coverage.py).",
+            "CIs from a bootstrap over seeds within each level (torchrl_esr/report/coverage.py). The paper reads its "
+            "fine-tuning claims off learning curves: a reading stated on the final online score is also judged on "
+            "the online area (last column), the readings themselves unchanged.",
             "",
             *_reading_lines(scores),
         ]

@@ -18,8 +18,9 @@ on walker and quadruped sizes), batch 256, it times side by side, in rounds whos
   backward), recorded at dispatch and replayed on fresh tensors of the same shapes and strides.
 
 Reported: updates/s (medians over rounds), each update's speed as a fraction of its matmuls replayed alone
-(``t matmuls / t update``, paired within each round: the median and the range of the rounds' ratios), and the FLOP limit (matmul FLOPs of one update at the machine's measured
-float32 peak, a ``2048^2`` matmul on CPU). The ``targets`` of issue 32 are checked on the ``small`` case
+(``t matmuls / t update``, paired within each round: the median and the range of the rounds' ratios),
+and the FLOP limit (matmul FLOPs of one update at the machine's measured float32 peak, a ``2048^2``
+matmul on CPU). The ``targets`` of issue 32 are checked on the ``small`` case
 (and on CUDA the paper-size updates/s). Results go to ``<out>/update_throughput.{json,md}`` (``--out``
 defaults to ``benchmarks/results/local``, so a look does not rewrite the committed figures).
 """

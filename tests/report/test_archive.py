@@ -54,6 +54,7 @@ def _packed(sweep, archive):
 def test_only_finished_runs_and_their_small_files_are_packed_then_restored(tmp_path):
     sweep = tmp_path / "multirun" / "grid"
     _run(sweep / "algo=esr,seed=0", finished=True)
+    (sweep / "algo=esr,seed=0" / "final_evaluation.json").write_text('{"return": 5.0}')  # evaluate_run.py's
     _run(sweep / "algo=esr,seed=1", finished=False)
     (sweep / "multirun.yaml").write_text("hydra: {}\n")
     archive = tmp_path / "results" / "grid"
@@ -64,6 +65,7 @@ def test_only_finished_runs_and_their_small_files_are_packed_then_restored(tmp_p
     assert {run: sorted(files) for run, files in packed.items()} == {
         "algo=esr,seed=0": [
             "config.yaml",
+            "final_evaluation.json",
             "logs/metrics/scalars/online_eval_return.csv",
             "overrides.yaml",
             "summary.json",
@@ -77,6 +79,7 @@ def test_only_finished_runs_and_their_small_files_are_packed_then_restored(tmp_p
     machine_b = tmp_path / "elsewhere" / "multirun" / "grid"
     assert restore_finished_runs(archive, machine_b) == [machine_b / "algo=esr,seed=0"]
     assert (machine_b / "multirun.yaml").read_text() == "hydra: {}\n"
+    assert (machine_b / "algo=esr,seed=0" / "final_evaluation.json").read_text() == '{"return": 5.0}'
     assert not (machine_b / "algo=esr,seed=1").exists()  # not finished: not packed, not restored
     with RunDirectory.open(machine_b / "algo=esr,seed=0", CONFIG, resume=None, in_grid=True) as run:
         assert run.finished  # the grid skips it

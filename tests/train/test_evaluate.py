@@ -147,6 +147,8 @@ def test_episodes_that_end_early_stop_counting_and_success_is_any_step():
     assert BatchedEvaluator(cartpole, episodes=5, max_steps=200, seed=0)(Agent(policy), 5) == metrics(
         returns, successes
     )
+    episodes = BatchedEvaluator(cartpole, episodes=5, max_steps=200, seed=0).per_episode(Agent(policy), 5)
+    assert episodes.returns == returns and episodes.successes == successes  # each episode's, in order
 
 
 def test_metaworld_is_evaluated_on_a_fresh_env_per_evaluation():
@@ -155,7 +157,9 @@ def test_metaworld_is_evaluated_on_a_fresh_env_per_evaluation():
     agent = Agent(elementwise_policy(4))
     run = evaluator(make, episodes=2, max_steps=30, seed=0, reseedable=False)
     for step in (1, 2):  # Meta-World draws its task (object and goal) from the seed at construction
-        assert run(agent, step) == metrics(*reference(make(step), agent.policy, 2, 30))
+        returns, successes = reference(make(step), agent.policy, 2, 30)
+        assert run(agent, step) == metrics(returns, successes)
+        assert run.per_episode(agent, step).returns == returns
 
 
 def test_without_progress_bars_each_evaluation_prints_one_line(capsys):

@@ -2,8 +2,9 @@
 
 Run folders hold checkpoints and a pre-trained agent (megabytes to gigabytes) and may not
 outlive the machine that ran them. :func:`archive_finished_runs` packs the small files of each
-finished run of a sweep folder (``config.yaml``, ``overrides.yaml``, ``summary.json`` and the CSV
-metrics under ``logs/``; the run's ``learning_curve.png`` is left out, as it is drawn again from
+finished run of a sweep folder (``config.yaml``, ``overrides.yaml``, ``summary.json``, the CSV
+metrics under ``logs/`` and, where ``recipes/evaluate_run.py`` wrote one before the run was packed,
+``final_evaluation.json``; the run's ``learning_curve.png`` is left out, as it is drawn again from
 the CSVs) into ``runs.tar.xz`` of an archive folder, beside a copy of the sweep's
 ``multirun.yaml``, e.g. under ``benchmarks/results/`` to be committed. The report
 (``recipes/report.py``) reads the archive as it reads the sweep. On a new machine,
@@ -38,7 +39,7 @@ from pathlib import Path, PurePosixPath
 
 import yaml
 
-from torchrl_esr.runs.layout import CONFIG_FILE, LOG_DIR, OVERRIDES_FILE, SUMMARY_FILE
+from torchrl_esr.runs.layout import CONFIG_FILE, FINAL_EVALUATION_FILE, LOG_DIR, OVERRIDES_FILE, SUMMARY_FILE
 
 __all__ = [
     "KEPT_FILES",
@@ -52,7 +53,7 @@ __all__ = [
 ]
 
 PACK_FILE = "runs.tar.xz"
-KEPT_FILES = (CONFIG_FILE, OVERRIDES_FILE, SUMMARY_FILE)
+KEPT_FILES = (CONFIG_FILE, OVERRIDES_FILE, SUMMARY_FILE, FINAL_EVALUATION_FILE)  # the last where written
 KEPT_LOGS = "**/*.csv"  # under the run's LOG_DIR
 _SWEEP_FILE = "multirun.yaml"
 _REPORT_DIR = "report"  # recipes/report.py's output in a sweep folder: no run under it

@@ -12,6 +12,8 @@ A run folder (``run_dir``, or one grid point's folder of a Hydra sweep) holds::
     logs/                the CSV metrics (TorchRL's CSVLogger)
     summary.json         written last: a run with one has finished
     learning_curve.png   its evaluations, offline and online
+    final_evaluation.json  written after the run, if asked: its final agent on many episodes
+                         (recipes/evaluate_run.py)
 
 A Hydra job also has ``.hydra/`` (its own copy of the config and overrides).
 """
@@ -31,6 +33,7 @@ PRETRAINED_FILE = "pretrained.pt"
 LOG_DIR = "logs"
 SUMMARY_FILE = "summary.json"
 PLOT_FILE = "learning_curve.png"
+FINAL_EVALUATION_FILE = "final_evaluation.json"
 HYDRA_DIR = ".hydra"
 
 
@@ -80,6 +83,10 @@ class RunLayout:
     @property
     def plot_file(self) -> Path:
         return self.path / PLOT_FILE
+
+    @property
+    def final_evaluation_file(self) -> Path:
+        return self.path / FINAL_EVALUATION_FILE
 
     @property
     def hydra_dir(self) -> Path:

@@ -25,7 +25,7 @@ from torchrl_esr.data.project import offline_dataset  # noqa: F401  (recipes imp
 from torchrl_esr.envs import TaskPair, env_dims, make_env
 from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.train.agent import Agent
-from torchrl_esr.train.evaluate import BatchedEvaluator, evaluate
+from torchrl_esr.train.evaluate import BatchedEvaluator, FreshEnvEvaluator
 from torchrl_esr.train.pipeline import Buffers, TaskEnvs
 from torchrl_esr.train.registry import agent_builder
 from torchrl_esr.train.task_checks import resolve_finetune_data
@@ -66,48 +66,46 @@ def env_factory(
 
 def evaluator(
     make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int, reseedable: bool = True
-) -> Callable[[Agent, int], dict[str, float]]:
+) -> BatchedEvaluator | FreshEnvEvaluator:
     """``(agent, step) -> metrics`` on the episodes of a fresh eval env seeded ``seed + step``.
 
     Seeding from the step (not from a call count) gives a resumed run the same
     evaluation episodes as an uninterrupted one. With ``reseedable`` (envs that draw their
     randomness at reset only: DMC, AntMaze) the episodes are stepped together in envs built
     once (:class:`~torchrl_esr.train.evaluate.BatchedEvaluator`); otherwise (Meta-World, whose
-    task is drawn at construction) a fresh env runs them one after the other.
+    task is drawn at construction) a fresh env runs them one after the other
+    (:class:`~torchrl_esr.train.evaluate.FreshEnvEvaluator`). Either gives each episode's return too
+    (``per_episode(agent, step)``).
     """
-    if reseedable:
-        return BatchedEvaluator(make_eval_env, episodes=episodes, max_steps=max_steps, seed=seed)
+    kind = BatchedEvaluator if reseedable else FreshEnvEvaluator
+    return kind(make_eval_env, episodes=episodes, max_steps=max_steps, seed=seed)
 
-    def run(agent: Agent, step: int) -> dict[str, float]:
-        env = make_eval_env(seed + step)
-        try:
-            return evaluate(env, agent.policy, episodes, max_steps)
-        finally:
-            env.close()
 
-    return run
+def task_evaluator(
+    pair: TaskPair, task: str, dataset: OfflineDataset, *, episodes: int, seed: int, device: str = "cpu"
+) -> BatchedEvaluator | FreshEnvEvaluator:
+    """The :func:`evaluator` of ``pair``'s ``task`` (observations normalised like the dataset, rewards
+    as the task gives them), seeded ``seed + step``."""
+    return evaluator(
+        env_factory(pair, task, dataset, device=device),
+        episodes=episodes,
+        max_steps=pair.episode_length,
+        seed=seed,
+        reseedable=pair.family != "metaworld",  # Meta-World draws its task when an env is built
+    )
 
 
 def make_task_envs(
     pair: TaskPair, dataset: OfflineDataset, *, episodes: int, seed: int, reward_shift: float, device: str = "cpu"
 ) -> TaskEnvs:
     """Collection and evaluation envs of ``pair``; evaluations are seeded apart from the run seed."""
-    reseedable = pair.family != "metaworld"  # Meta-World draws its task when an env is built
     return TaskEnvs(
         make_online_env=env_factory(pair, pair.online_task, dataset, reward_shift=reward_shift, device=device),
-        evaluate_offline=evaluator(
-            env_factory(pair, pair.offline_task, dataset, device=device),
-            episodes=episodes,
-            max_steps=pair.episode_length,
-            seed=seed + 10_000,
-            reseedable=reseedable,
+        evaluate_offline=task_evaluator(
+            pair, pair.offline_task, dataset, episodes=episodes, seed=seed + 10_000, device=device
         ),
-        evaluate_online=evaluator(
-            env_factory(pair, pair.online_task, dataset, device=device),
-            episodes=episodes,
-            max_steps=pair.episode_length,
-            seed=seed + 20_000,
-            reseedable=reseedable,
+        evaluate_online=task_evaluator(
+            pair, pair.online_task, dataset, episodes=episodes, seed=seed + 20_000, device=device
         ),
     )
 

@@ -2,13 +2,16 @@
 
 :func:`evaluate` runs the episodes one after the other in one env; :class:`BatchedEvaluator`
 steps all of them together (one policy call per step) in envs built once per run, with the
-episodes :func:`evaluate` would run on a fresh env. Both step through
+episodes :func:`evaluate` would run on a fresh env; :class:`FreshEnvEvaluator` runs :func:`evaluate`
+on a fresh env per call (Meta-World). Both evaluators also give the episodes' own returns
+(``per_episode(agent, step)``, an :class:`Episodes`), the metrics' raw material. All step through
 :class:`~torchrl_esr.train.rollout.EnvStepper`, at the cost of the simulator and the policy.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -21,12 +24,34 @@ from torchrl_esr.envs.dmc_wrapper import PhysicsDMEnvWrapper
 from torchrl_esr.modules import deterministic_policy
 from torchrl_esr.train.rollout import EnvStepper, check_lean
 
-__all__ = ["BatchedEvaluator", "evaluate"]
+__all__ = ["BatchedEvaluator", "Episodes", "FreshEnvEvaluator", "evaluate", "evaluate_episodes"]
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """The outcome of each of an evaluation's episodes.
+
+    Attributes:
+        returns: each episode's undiscounted return.
+        successes: whether each succeeded at any step, where the env reports ``"success"`` (else ``None``).
+    """
+
+    returns: list[float]
+    successes: list[bool] | None = None
+
+    def metrics(self) -> dict[str, float]:
+        """``return`` (mean), ``return_std``, and where successes are reported ``success`` (their
+        fraction) and ``score`` (success x 100, the AntMaze normalised score)."""
+        result = {"return": float(np.mean(self.returns)), "return_std": float(np.std(self.returns))}
+        if self.successes is not None:
+            result["success"] = float(np.mean(self.successes))
+            result["score"] = 100.0 * result["success"]
+        return result
 
 
 def _episodes(
     envs: Sequence[TransformedEnv], starts: Sequence[TensorDictBase], policy: TensorDictModuleBase, max_steps: int
-) -> tuple[list[float], list[bool] | None]:
+) -> Episodes:
     """One episode in each env, stepped together (one policy call per step) until done or ``max_steps``.
 
     ``starts[k]`` is ``envs[k]``'s reset tensordict. A finished episode stops counting: its env
@@ -57,18 +82,9 @@ def _episodes(
             rows, next_td = rows[keep], next_td[keep]
         tensordict = next_td
     returns = [rewards[k, : lengths[k]].sum().item() for k in range(n)]
-    return returns, None if success is None else success.tolist()
+    return Episodes(returns, None if success is None else success.tolist())
 
 
-def _metrics(returns: list[float], successes: list[bool] | None) -> dict[str, float]:
-    result = {"return": float(np.mean(returns)), "return_std": float(np.std(returns))}
-    if successes is not None:
-        result["success"] = float(np.mean(successes))
-        result["score"] = 100.0 * result["success"]
-    return result
-
-
-@torch.no_grad()
 def evaluate(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_steps: int) -> dict[str, float]:
     """Roll out ``policy``'s deterministic action (the tanh of the mean) for ``episodes`` episodes,
     one after the other in ``env`` (each from ``env.reset()``, at most ``max_steps`` steps).
@@ -78,17 +94,37 @@ def evaluate(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_step
     ``score`` (success x 100, the AntMaze normalised score). The numbers of TorchRL's
     ``env.rollout(max_steps, policy, break_when_any_done=True)``, episode by episode.
     """
+    return evaluate_episodes(env, policy, episodes, max_steps).metrics()
+
+
+@torch.no_grad()
+def evaluate_episodes(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_steps: int) -> Episodes:
+    """The episodes of :func:`evaluate`, each one's return (and success) kept."""
     policy = deterministic_policy(policy)  # the same actions, without building distributions
     returns, successes = [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
-            (episode_return,), success = _episodes([env], [env.reset()], policy, max_steps)
-            returns.append(episode_return)
-            successes.extend(success or [])
-    return _metrics(returns, successes or None)
+            episode = _episodes([env], [env.reset()], policy, max_steps)
+            returns += episode.returns
+            successes += episode.successes or []
+    return Episodes(returns, successes or None)
 
 
-class BatchedEvaluator:
+class _SeededEvaluator:
+    """``(agent, step) -> metrics`` on the episodes of seed ``seed + step``; a subclass runs them (``per_episode``)."""
+
+    def __init__(self, make_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
+        self.make_env, self.episodes, self.max_steps, self.seed = make_env, episodes, max_steps, seed
+
+    def __call__(self, agent, step: int) -> dict[str, float]:
+        """The metrics of ``agent.policy`` on the episodes of seed ``seed + step``."""
+        return self.per_episode(agent, step).metrics()
+
+    def per_episode(self, agent, step: int) -> Episodes:
+        raise NotImplementedError
+
+
+class BatchedEvaluator(_SeededEvaluator):
     """``(agent, step) -> metrics``: :func:`evaluate` of ``episodes`` episodes of a fresh env seeded
     ``seed + step``, the episodes stepped together.
 
@@ -115,19 +151,19 @@ class BatchedEvaluator:
     """
 
     def __init__(self, make_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
-        self.make_env, self.episodes, self.max_steps, self.seed = make_env, episodes, max_steps, seed
+        super().__init__(make_env, episodes=episodes, max_steps=max_steps, seed=seed)
         self.envs: list[TransformedEnv] = []
 
     @torch.no_grad()
-    def __call__(self, agent, step: int) -> dict[str, float]:
-        """The metrics of ``agent.policy`` on the episodes of seed ``seed + step``."""
+    def per_episode(self, agent, step: int) -> Episodes:
+        """Each episode's return (and success) of ``agent.policy`` on the episodes of seed ``seed + step``."""
         if not self.envs:
             self.envs = [self.make_env(self.seed + step) for _ in range(self.episodes)]
             for env in self.envs:
                 check_lean(env)
         policy = deterministic_policy(agent.policy)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            return _metrics(*_episodes(self.envs, self._starts(self.seed + step), policy, self.max_steps))
+            return _episodes(self.envs, self._starts(self.seed + step), policy, self.max_steps)
 
     def _starts(self, seed: int) -> list[TensorDictBase]:
         """Resets env k where a fresh env seeded ``seed`` stands after k episodes; returns the reset tensordicts."""
@@ -146,3 +182,24 @@ class BatchedEvaluator:
                 env.reset()
             starts.append(env.reset())
         return starts
+
+
+class FreshEnvEvaluator(_SeededEvaluator):
+    """``(agent, step) -> metrics``: :func:`evaluate` of ``episodes`` episodes, one after the other, in a
+    fresh env seeded ``seed + step`` and closed after; for envs that draw their randomness when built
+    (Meta-World), which :class:`BatchedEvaluator` cannot reseed.
+
+    Args:
+        make_env: ``seed -> env``.
+        episodes: episodes per evaluation.
+        max_steps: the most steps of an episode.
+        seed: evaluations are seeded ``seed + step``.
+    """
+
+    def per_episode(self, agent, step: int) -> Episodes:
+        """Each episode's return (and success) of ``agent.policy`` on the episodes of seed ``seed + step``."""
+        env = self.make_env(self.seed + step)
+        try:
+            return evaluate_episodes(env, agent.policy, self.episodes, self.max_steps)
+        finally:
+            env.close()

@@ -69,10 +69,10 @@ CASES = {
     "paper_walker": Case("paper_walker", 24, 6, 10, 256),
     "paper_quadruped": Case("paper_quadruped", 78, 12, 10, 256),
 }
-# issue 32's targets: (case, name, ratio of speeds, threshold)
+# issue 32's targets: (case, name, the update (its compiled twin counts too) over its matmuls, threshold)
 CPU_TARGETS = (
-    ("small", "esr_offline speed / its matmuls' speed", "esr_offline", "matmuls_offline", 0.80),
-    ("small", "esr_online speed / its matmuls' speed", "esr_online", "matmuls_online", 0.65),
+    ("small", "esr_offline speed / its matmuls' speed", "esr_offline", 0.80),
+    ("small", "esr_online speed / its matmuls' speed", "esr_online", 0.65),
 )
 GPU_MIN_UPDATES_PER_S = 1000.0
 MATMULS = {"mm", "bmm", "addmm", "baddbmm"}
@@ -297,16 +297,16 @@ def add_derived(rows: list[dict], peak: float) -> None:
 
 
 def check_targets(rows: list[dict], device: torch.device) -> list[dict]:
-    """Issue 32's targets, as ``{name, value, threshold, met}``."""
+    """Issue 32's targets, as ``{name, value, threshold, met}``; reads :func:`add_derived`'s fractions."""
     at = {(r["case"], r["config"]): r for r in rows}
     targets = []
-    for case, name, config, floor, threshold in CPU_TARGETS:
+    for case, name, config, threshold in CPU_TARGETS:
         if device.type == "cpu" and (case, config) in at:
             best = max(
                 (at[k] for k in ((case, config), (case, f"{config}_compiled")) if k in at),
                 key=lambda r: r["updates_per_s"],
             )
-            value, spread = paired_ratio(at[(case, floor)], best)
+            value, spread = best["fraction_of_matmuls"], best["fraction_of_matmuls_range"]
             targets.append(
                 {
                     "case": case,

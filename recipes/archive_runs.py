@@ -6,7 +6,8 @@
         --only algo=esr                                # another grid's points that this one already ran
 
 The first adds each newly finished run's summary, configs and CSV metrics (no checkpoints) to
-the archive's one packed file, ``runs.tar.xz`` (runs already in it are kept as they are), and
+the archive's one packed file, ``runs.tar.xz`` (runs already in it keep their files; a
+``final_evaluation.json`` written since, by ``recipes/evaluate_run.py``, joins its run), and
 copies the sweep's multirun.yaml, to be committed; the second unpacks them into a sweep folder,
 so the same grid command trains only the points that have not finished. ``--only`` restores
 the runs whose overrides hold all of the given ones (and not the archive's multirun.yaml): the
@@ -33,12 +34,18 @@ def main(argv=None) -> None:
     try:
         if args.restore:
             copied = restore_finished_runs(args.source, args.destination, only=args.only)
-        else:
-            copied = archive_finished_runs(args.source, args.destination)
+            print(f"{len(copied)} finished run(s) unpacked into {args.destination}" + _listed(copied))
+            return
+        archived = archive_finished_runs(args.source, args.destination)
     except (FileNotFoundError, PackError) as err:
         parser.error(str(err))
-    done = "unpacked into" if args.restore else "added to the pack of"
-    print(f"{len(copied)} finished run(s) {done} {args.destination}" + "".join(f"\n  {p}" for p in copied))
+    print(f"{len(archived.added)} finished run(s) added to the pack of {args.destination}" + _listed(archived.added))
+    for run, files in archived.completed.items():
+        print(f"  {run}: packed already; its {', '.join(files)} added")
+
+
+def _listed(runs) -> str:
+    return "".join(f"\n  {run}" for run in runs)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from torchrl_esr.errors import ConfigError
 from torchrl_esr.grid_launch import HASH_PREFIX, point_dirname
 from torchrl_esr.report.archive import (
     PACK_FILE,
+    Archived,
     PackError,
     archive_finished_runs,
     read_pack,
@@ -59,7 +60,7 @@ def test_only_finished_runs_and_their_small_files_are_packed_then_restored(tmp_p
     (sweep / "multirun.yaml").write_text("hydra: {}\n")
     archive = tmp_path / "results" / "grid"
 
-    assert archive_finished_runs(sweep, archive) == ["algo=esr,seed=0"]
+    assert archive_finished_runs(sweep, archive).added == ["algo=esr,seed=0"]
     assert sorted(p.name for p in archive.iterdir()) == ["multirun.yaml", PACK_FILE]  # one packed file
     packed = read_pack(archive / PACK_FILE)
     assert {run: sorted(files) for run, files in packed.items()} == {
@@ -73,7 +74,7 @@ def test_only_finished_runs_and_their_small_files_are_packed_then_restored(tmp_p
     }
     assert packed["algo=esr,seed=0"]["config.yaml"] == (sweep / "algo=esr,seed=0" / "config.yaml").read_bytes()
     before = (archive / PACK_FILE).read_bytes()
-    assert archive_finished_runs(sweep, archive) == []  # already there: nothing added or overwritten
+    assert archive_finished_runs(sweep, archive) == Archived()  # already there: nothing added or overwritten
     assert (archive / PACK_FILE).read_bytes() == before
 
     machine_b = tmp_path / "elsewhere" / "multirun" / "grid"
@@ -97,7 +98,7 @@ def test_packing_is_deterministic_and_a_run_added_leaves_the_others_bytes_as_the
     assert again.read_bytes() == first.read_bytes()
 
     _run(sweep / "algo=esr,seed=1", finished=True)  # finishes later, sorts between the two
-    assert archive_finished_runs(sweep, tmp_path / "first") == ["algo=esr,seed=1"]
+    assert archive_finished_runs(sweep, tmp_path / "first").added == ["algo=esr,seed=1"]
     old, new = again.read_bytes(), first.read_bytes()
     kept = len(os.path.commonprefix([old, new])) + len(os.path.commonprefix([old[::-1], new[::-1]]))
     assert len(new) > len(old) and kept >= len(old)  # the new run's stream inserted, nothing else changed
@@ -113,9 +114,26 @@ def test_a_run_already_packed_is_never_overwritten(tmp_path):
     _run(sweep / "algo=esr,seed=0", finished=True)
     _packed(sweep, archive)
     (sweep / "algo=esr,seed=0" / "summary.json").write_text("{}")
-    assert archive_finished_runs(sweep, archive) == []
+    assert archive_finished_runs(sweep, archive) == Archived()
     summary = read_pack(archive / PACK_FILE)["algo=esr,seed=0"]["summary.json"]
     assert json.loads(summary) == {"online": {"evals": [[1000, {"return": 5.0}]]}}
+
+
+def test_a_final_evaluation_written_after_packing_joins_its_run_and_replaces_nothing(tmp_path, capsys):
+    sweep, archive = tmp_path / "sweep", tmp_path / "archive"
+    for seed in (0, 1):
+        _run(sweep / f"algo=esr,seed={seed}", finished=True)
+    _packed(sweep, archive)
+    untouched = read_pack(archive / PACK_FILE)["algo=esr,seed=1"]
+    (sweep / "algo=esr,seed=0" / "final_evaluation.json").write_text('{"return": 7.0}')  # evaluate_run.py, later
+    (sweep / "algo=esr,seed=0" / "summary.json").write_text("{}")  # a packed file changed: not taken
+    _cli().main([str(sweep), str(archive)])
+    assert "algo=esr,seed=0: packed already; its final_evaluation.json added" in capsys.readouterr().out
+    packed = read_pack(archive / PACK_FILE)
+    assert packed["algo=esr,seed=0"]["final_evaluation.json"] == b'{"return": 7.0}'
+    assert json.loads(packed["algo=esr,seed=0"]["summary.json"]) == {"online": {"evals": [[1000, {"return": 5.0}]]}}
+    assert packed["algo=esr,seed=1"] == untouched
+    assert archive_finished_runs(sweep, archive) == Archived()  # nothing more to add
 
 
 def test_restore_keeps_a_run_the_sweep_already_holds(tmp_path):
@@ -191,5 +209,5 @@ def test_folders_of_any_name_are_archived_and_restored_under_their_names(tmp_pat
     for name in names:
         _run(sweep / name, finished=True)
     assert HASH_PREFIX in names[0]
-    assert set(archive_finished_runs(sweep, archive)) == set(names)
+    assert set(archive_finished_runs(sweep, archive).added) == set(names)
     assert {path.name for path in restore_finished_runs(archive, restored)} == set(names)

@@ -12,8 +12,9 @@ the CSVs) into ``runs.tar.xz`` of an archive folder, beside a copy of the sweep'
 then finds each of those runs finished and trains nothing for it.
 
 A run is finished when its ``summary.json`` exists (the recipe writes it last). Nothing is
-overwritten: a run already in the pack, or already in the sweep folder on restoring, is left as
-it is.
+overwritten: a run already in the pack keeps every file it has there (a kept file its folder has
+gained since, a ``final_evaluation.json`` written after the run was packed, joins it), and a run
+already in the sweep folder on restoring is left as it is.
 
 The pack is a tar archive compressed with xz one run at a time (an xz stream per run, which
 ``tar -xJf`` and :mod:`tarfile` read as one): written deterministically (runs and files sorted,
@@ -35,6 +36,7 @@ import os
 import shutil
 import tarfile
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 import yaml
@@ -44,6 +46,7 @@ from torchrl_esr.runs.layout import CONFIG_FILE, FINAL_EVALUATION_FILE, LOG_DIR,
 __all__ = [
     "KEPT_FILES",
     "PACK_FILE",
+    "Archived",
     "PackError",
     "archive_finished_runs",
     "read_pack",
@@ -178,21 +181,40 @@ def _copy_sweep_file(source: Path, destination: Path) -> None:
         shutil.copy2(source / _SWEEP_FILE, destination / _SWEEP_FILE)
 
 
-def archive_finished_runs(sweep_dir: str | os.PathLike, archive: str | os.PathLike) -> list[str]:
-    """Add every finished run under ``sweep_dir`` that ``archive``'s pack lacks to it, and copy the
-    sweep's ``multirun.yaml``; returns the runs added (folders relative to ``sweep_dir``)."""
+@dataclass(frozen=True)
+class Archived:
+    """What :func:`archive_finished_runs` changed in a pack: the runs added, and the packed runs that
+    gained files (each with the files' names)."""
+
+    added: list[str] = field(default_factory=list)
+    completed: dict[str, list[str]] = field(default_factory=dict)
+
+
+def archive_finished_runs(sweep_dir: str | os.PathLike, archive: str | os.PathLike) -> Archived:
+    """Add every finished run under ``sweep_dir`` that ``archive``'s pack lacks to it, and to each packed
+    run the kept files its folder has gained since (never replacing one), and copy the sweep's
+    ``multirun.yaml``; runs are named by their folders relative to ``sweep_dir``."""
     sweep_dir, archive = Path(sweep_dir), Path(archive)
     if not sweep_dir.is_dir():
         raise FileNotFoundError(f"No sweep folder at {sweep_dir}: pass the grid's hydra.sweep.dir (multirun/<name>).")
     archive.mkdir(parents=True, exist_ok=True)
     pack = archive / PACK_FILE
     runs = read_pack(pack) if pack.exists() else {}
-    added = [run.relative_to(sweep_dir).as_posix() for run in _finished_runs(sweep_dir)]
-    added = [name for name in added if name not in runs]
-    if added:
-        write_pack(pack, {**runs, **{name: _kept_files(sweep_dir / name) for name in added}})
+    changed, archived = {}, Archived()
+    for run in _finished_runs(sweep_dir):
+        name = run.relative_to(sweep_dir).as_posix()
+        kept = _kept_files(run)
+        gained = sorted(set(kept) - set(runs.get(name, kept)))
+        if name not in runs:
+            changed[name] = kept
+            archived.added.append(name)
+        elif gained:
+            changed[name] = {**kept, **runs[name]}  # the packed files win: none is replaced
+            archived.completed[name] = gained
+    if changed:
+        write_pack(pack, {**runs, **changed})
     _copy_sweep_file(sweep_dir, archive)
-    return added
+    return archived
 
 
 def restore_finished_runs(

@@ -16,8 +16,9 @@ score on M_i, the final online score on M_j and the online area) and judges each
 
 The paper reads its fine-tuning claims off learning curves, so every reading stated on the final
 online score is also judged on the online area (the mean over the online evaluations: the whole
-curve, and as many times the evaluation episodes as there are evaluations):
-:meth:`Reading.on_area`, a second verdict column. The readings themselves, fixed before the runs,
+curve, and as many times the evaluation episodes as there are evaluations), and, where the runs'
+final agents were evaluated again on many episodes (``recipes/evaluate_run.py``), on that score:
+:meth:`Reading.on_online`, a verdict column each. The readings themselves, fixed before the runs,
 stay as stated.
 
 A reading is data: a few :class:`Above` comparisons of quantities, a level's mean
@@ -55,14 +56,19 @@ __all__ = [
 
 LEVELS = ("medium", "medium-replay", "expert", "replay")  # the paper's four data levels
 VANILLA, ESR = "esr_vanilla", "esr"
-OFFLINE, ONLINE, AREA = "offline", "online", "area"  # the numbers of a run's report row
+OFFLINE, ONLINE, AREA, AGAIN = "offline", "online", "area", "reevaluated"  # the numbers of a run's report row
 HOLDS, WITHIN_NOISE, DOES_NOT_HOLD, NOT_JUDGED = (
     "holds",
     "holds on the means, within noise",
     "does not hold",
     "not judged",
 )
-_AGGREGATE_OF = {OFFLINE: ("final", "offline"), ONLINE: ("final", "online"), AREA: ("area_under_curve", "online")}
+_AGGREGATE_OF = {
+    OFFLINE: ("final", "offline"),
+    ONLINE: ("final", "online"),
+    AREA: ("area_under_curve", "online"),
+    AGAIN: ("reevaluated", "online"),
+}
 
 
 @dataclass(frozen=True)
@@ -207,13 +213,14 @@ class Reading:
         judged = [comparison.judge(scores) for comparison in self.comparisons]
         return max((verdict for verdict, _ in judged), key=_ORDER.index), judged
 
-    def on_area(self) -> Reading | None:
-        """This reading with the online area in place of the final online score; None if it reads no online score."""
+    def on_online(self, metric: str) -> Reading | None:
+        """This reading with ``metric`` (:data:`AREA` or :data:`AGAIN`) in place of the final online score;
+        None if it reads no online score."""
         if not any(q.metric == ONLINE for c in self.comparisons for q in (c.greater, c.smaller)):
             return None
 
         def swap(quantity: Quantity) -> Quantity:
-            return replace(quantity, metric=AREA) if quantity.metric == ONLINE else quantity
+            return replace(quantity, metric=metric) if quantity.metric == ONLINE else quantity
 
         return replace(self, comparisons=tuple(Above(swap(c.greater), swap(c.smaller)) for c in self.comparisons))
 
@@ -296,31 +303,48 @@ def _score_table(scores: CoverageScores, labels: Mapping[str, str]) -> list[str]
     return lines
 
 
+def _online_metrics(scores: CoverageScores) -> tuple[str, ...]:
+    """The other online scores a reading is judged on: the area, and the final agents evaluated again where
+    some run was."""
+    return (AREA, AGAIN) if scores.data.get("reevaluated") is not None else (AREA,)
+
+
+_JUDGED_AGAIN_ON = {AREA: "on the online area", AGAIN: "on the final agent evaluated again"}
+
+
 def _reading_lines(scores: CoverageScores) -> list[str]:
-    lines = ["| reading | section | claim | verdict | on the online area |", "|---|---|---|---|---|"]
+    others = _online_metrics(scores)
+    header = ["reading", "section", "claim", "verdict", *(_JUDGED_AGAIN_ON[m] for m in others)]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     details = []
     for reading in READINGS:
         verdict, judged = reading.judge(scores)
-        on_area = reading.on_area()
-        area_verdict, area_judged = on_area.judge(scores) if on_area else ("—", [])
-        area_cell = f"**{area_verdict}**" if on_area else area_verdict
-        lines.append(f"| {reading.key} | {reading.section} | {reading.claim} | **{verdict}** | {area_cell} |")
+        cells = []
         details += [f"### {reading.key}: {verdict}", ""]
         details += [f"- {numbers}: {one}" for one, numbers in judged] + [""]
-        if on_area:
-            details += [f"On the online area: {area_verdict}", ""]
-            details += [f"- {numbers}: {one}" for one, numbers in area_judged] + [""]
+        for metric in others:
+            again = reading.on_online(metric)
+            if again is None:
+                cells.append("—")
+                continue
+            other_verdict, other_judged = again.judge(scores)
+            cells.append(f"**{other_verdict}**")
+            details += [f"{_JUDGED_AGAIN_ON[metric].capitalize()}: {other_verdict}", ""]
+            details += [f"- {numbers}: {one}" for one, numbers in other_judged] + [""]
+        lines.append(
+            f"| {reading.key} | {reading.section} | {reading.claim} | **{verdict}** | " + " | ".join(cells) + " |"
+        )
     return [*lines, "", *details]
 
 
 def _plot(scores: CoverageScores, labels: Mapping[str, str], png: Path) -> None:
-    """Three panels, the offline score, the final online score and the online area: bars per level and
-    method, interval whiskers."""
+    """A panel per score of ``labels`` (offline, final online, online area, and the final agents evaluated
+    again where some run was): bars per level and method, interval whiskers."""
     levels, methods = _levels(scores), _methods(scores)
-    fig = Figure(figsize=(15.0, 4.0))
-    axes = fig.subplots(1, 3)
+    fig = Figure(figsize=(5.0 * len(labels), 4.0))
+    axes = fig.subplots(1, len(labels))
     width = 0.8 / len(methods)
-    for ax, metric in zip(axes, (OFFLINE, ONLINE, AREA)):
+    for ax, metric in zip(axes, labels):
         for i, method in enumerate(methods):
             estimates = [scores.mean(method, level, metric) for level in levels]
             x = np.arange(len(levels)) + (i - (len(methods) - 1) / 2) * width
@@ -344,14 +368,22 @@ def write_coverage(
     out = Path(out)
     offline, online = tasks
     labels = {OFFLINE: f"offline on {offline}", ONLINE: f"final online on {online}", AREA: f"online area on {online}"}
+    if AGAIN in _online_metrics(scores):
+        labels[AGAIN] = f"final agent on {online}, evaluated again"
     text = "\n".join(
         [
             f"# Data coverage: `{scores.env}`, pre-trained on {offline}, fine-tuned on {online}",
             "",
             *([f"`{command}`", ""] if command else []),
             f"Mean [{scores.confidence:.0%} CI] over seeds (stratified bootstrap, {scores.reps} replications, as in "
-            "report.md): the offline score at the end of pre-training, the final online score, and the online area "
-            "(the online score averaged over the online evaluations).",
+            "report.md): the offline score at the end of pre-training, the final online score, the online area "
+            "(the online score averaged over the online evaluations)"
+            + (
+                ", and the final online agent evaluated again on many fresh episodes (`recipes/evaluate_run.py`; "
+                "report.md says how many, and of which runs)."
+                if AGAIN in labels
+                else "."
+            ),
             "",
             *_score_table(scores, labels),
             "",
@@ -364,7 +396,9 @@ def write_coverage(
             f"`{NOT_JUDGED}`: a level or method without finished runs. Ranges and gaps: of the level means, their "
             "CIs from a bootstrap over seeds within each level (torchrl_esr/report/coverage.py). The paper reads its "
             "fine-tuning claims off learning curves: a reading stated on the final online score is also judged on "
-            "the online area (last column), the readings themselves unchanged.",
+            "the online area"
+            + (" and on the final agent evaluated again" if AGAIN in labels else "")
+            + " (the last columns), the readings themselves unchanged.",
             "",
             *_reading_lines(scores),
         ]

@@ -11,7 +11,9 @@ A grid point is ``(env, algo, level, seed)`` plus the values of any other swept 
 ``network.num_members``), which join the algorithm's name as ``esr[network.num_members=4]``.
 Every point has a status:
 
-- ``finished``: ``summary.json`` exists and holds an online evaluation;
+- ``finished``: ``summary.json`` exists and holds an online evaluation (its record also carries the
+  run's ``final_evaluation.json``, the final agent evaluated again on many episodes, where
+  ``recipes/evaluate_run.py`` wrote one);
 - ``running``: no ``summary.json`` and a ``.lock`` held by a live process
   (:func:`torchrl_esr.runs.lock.lock_is_held`). Locks are seen from this host only;
 - ``stopped``: a begun run (``config.yaml``) with no ``summary.json``, no live lock and no
@@ -37,6 +39,7 @@ import itertools
 import json
 import os
 import tempfile
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -108,7 +111,8 @@ class GridPoint:
 @dataclass
 class RunRecord:
     """A grid point and what its folder holds (``path`` is None for a missing point; ``config`` is the
-    run's resolved ``config.yaml``, empty where it has none)."""
+    run's resolved ``config.yaml``, empty where it has none; ``final_evaluation`` its
+    ``final_evaluation.json``, None where it has none)."""
 
     point: GridPoint
     status: str
@@ -116,6 +120,7 @@ class RunRecord:
     summary: dict | None = None
     note: str | None = None
     config: dict = field(default_factory=dict)
+    final_evaluation: dict | None = None
 
 
 @dataclass
@@ -271,7 +276,27 @@ def _summary_record(point: GridPoint, layout: RunLayout) -> RunRecord:
         return RunRecord(point, "failed", layout.path, note=f"{SUMMARY_FILE} unreadable ({err})")
     if not (summary.get("online") or {}).get("score"):
         return RunRecord(point, "failed", layout.path, summary, note=f"{SUMMARY_FILE} holds no online evaluation")
-    return RunRecord(point, "finished", layout.path, summary)
+    return RunRecord(point, "finished", layout.path, summary, final_evaluation=_final_evaluation(layout))
+
+
+def _final_evaluation(layout: RunLayout) -> dict | None:
+    """The run's ``final_evaluation.json``, or None without one; an unreadable one is left out with a warning
+    (the run stays finished: its own evaluations are intact)."""
+    file = layout.final_evaluation_file
+    if not file.is_file():
+        return None
+    try:
+        evaluation = json.loads(file.read_text())
+    except json.JSONDecodeError as err:
+        evaluation = err
+    if not isinstance(evaluation, dict) or not {"phase", "episodes", "return"} <= set(evaluation):
+        warnings.warn(
+            f"{file}: not a final evaluation written by recipes/evaluate_run.py ({evaluation!r:.80}); left out of "
+            f"the report. Remove it and evaluate again: python recipes/evaluate_run.py {layout.path} --episodes 50",
+            stacklevel=2,
+        )
+        return None
+    return evaluation
 
 
 def _unfinished_record(point: GridPoint, layout: RunLayout, config: Mapping) -> RunRecord:

@@ -4,10 +4,11 @@ improvement, and the learning curves aligned per cell and pooled over cells (no 
 Scores: the evaluation's ``score`` where the env family has one (success x 100), else ``return``;
 offline = last evaluation on M_i (none for methods without pre-training), online = last evaluation
 on M_j, area = mean over the online evaluations (the area under the learning curve divided by its
-length, for evenly spaced evaluations). Aggregates are :mod:`torchrl_esr.report.aggregate`'s IQM
-with stratified-bootstrap intervals over seeds; the probability of improvement is rliable's
-(``metrics.probability_of_improvement``, Mann-Whitney U, computed by :func:`pairwise_improvement`)
-with its stratified-bootstrap interval.
+length, for evenly spaced evaluations), reevaluated = the final online agent's score on the many
+episodes of its ``final_evaluation.json`` (``recipes/evaluate_run.py``; None without one).
+Aggregates are :mod:`torchrl_esr.report.aggregate`'s IQM with stratified-bootstrap intervals over
+seeds; the probability of improvement is rliable's (``metrics.probability_of_improvement``,
+Mann-Whitney U, computed by :func:`pairwise_improvement`) with its stratified-bootstrap interval.
 """
 
 from __future__ import annotations
@@ -52,9 +53,18 @@ def run_score(metrics: Mapping) -> float:
     raise ValueError(f"an evaluation has none of {METRICS}: {sorted(metrics)}")
 
 
+def _reevaluated(record: RunRecord) -> tuple[float | None, int | None]:
+    """The score and episodes of the run's final online agent evaluated again, or (None, None)."""
+    evaluation = record.final_evaluation
+    if evaluation is None or evaluation["phase"] != "online":
+        return None, None
+    return run_score(evaluation), int(evaluation["episodes"])
+
+
 def run_row(record: RunRecord) -> dict:
-    """One finished run's row: its point, offline, online and area scores, its curve and times."""
+    """One finished run's row: its point, offline, online, area and re-evaluated scores, its curve and times."""
     summary = record.summary
+    reevaluated, reevaluated_episodes = _reevaluated(record)
     offline, online = summary.get("offline") or {}, summary["online"]
     curve = [(int(step), run_score(metrics)) for step, metrics in online.get("evals") or []]
     if not curve:
@@ -68,6 +78,8 @@ def run_row(record: RunRecord) -> dict:
         "offline": None if not offline.get("score") else run_score(offline["score"]),
         "online": run_score(online["score"]),
         "area": float(np.mean(values)),
+        "reevaluated": reevaluated,
+        "reevaluated_episodes": reevaluated_episodes,
         "curve_steps": [step for step, _ in curve],
         "curve": values,
         "offline_seconds": offline.get("seconds"),

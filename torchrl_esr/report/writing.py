@@ -83,18 +83,20 @@ def _status_lines(sweep: Sweep) -> list[str]:
 
 def _per_run_table(rows: Sequence[dict]) -> str:
     lines = [
-        "| env | level | method | seed | offline | online | area | online curve | process s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| env | level | method | seed | offline | online | area | online again (episodes) | online curve "
+        "| process s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
+        again = "—" if r["reevaluated"] is None else f"{r['reevaluated']:.1f} ({r['reevaluated_episodes']})"
         curve = ", ".join(f"{v:.1f}" for v in r["curve"])
         seconds = "—" if r["process_seconds"] is None else f"{r['process_seconds']:.0f}"
         if r["pretrained_by"]:
             seconds += " (shared pre-training)"
         lines.append(
             f"| {r['env']} | {r['level']} | {r['method']} | {r['seed']} | {offline} | {r['online']:.1f} | "
-            f"{r['area']:.1f} | {curve} | {seconds} |"
+            f"{r['area']:.1f} | {again} | {curve} | {seconds} |"
         )
     return "\n".join(lines)
 
@@ -155,6 +157,7 @@ def _sweep_data(sweep: Sweep, rows: list[dict], reused: Sequence[Reuse]) -> dict
         "unreadable": [{"path": str(p), "reason": why} for p, why in sweep.unreadable],
         "final": None,
         "area_under_curve": None,
+        "reevaluated": None,
         "probability_of_improvement": [],
         "probability_of_improvement_area": [],
         "curves": {},
@@ -163,10 +166,13 @@ def _sweep_data(sweep: Sweep, rows: list[dict], reused: Sequence[Reuse]) -> dict
 
 
 def _score_numbers(rows: Sequence[dict], **kwargs) -> dict:
-    """The score tables (final online score, area) and the ESR rows' probabilities of improvement."""
+    """The score tables (final online score, area, and the final agent evaluated again where some run
+    was) and the ESR rows' probabilities of improvement."""
+    reevaluated = [row for row in rows if row["reevaluated"] is not None]
     return {
         "final": score_summary(score_results(rows, "online"), **kwargs),
         "area_under_curve": score_summary(score_results(rows, "area"), **kwargs),
+        "reevaluated": score_summary(score_results(reevaluated, "reevaluated"), **kwargs) if reevaluated else None,
         "probability_of_improvement": improvements(rows, **kwargs),
         "probability_of_improvement_area": improvements(rows, "area", **kwargs),
     }
@@ -202,6 +208,26 @@ def _remove_stale_curves(out: Path, figures: Mapping[str, dict]) -> None:
             stale.unlink()
 
 
+def _reevaluated_section(data: Mapping) -> list[str]:
+    """The table of the final agents evaluated again (``recipes/evaluate_run.py``), where some run was."""
+    if data["reevaluated"] is None:
+        return []
+    rows = data["runs"]
+    again = [row for row in rows if row["reevaluated"] is not None]
+    episodes = " or ".join(str(n) for n in sorted({row["reevaluated_episodes"] for row in again}))
+    online = f"the final online agent's score on M_j over {episodes} fresh episodes"
+    return [
+        f"## The final online agent evaluated again on {episodes} episodes",
+        "",
+        format_score_table(data["reevaluated"], online=online),
+        "",
+        f"{len(again)} of the {len(rows)} finished runs were evaluated again (`recipes/evaluate_run.py RUN "
+        f"--episodes N`, episodes none of the run's evaluations used); a cell's seeds are those runs'. The final "
+        "score above rests on the run's last evaluation alone.",
+        "",
+    ]
+
+
 def _tables(data: Mapping, notes: Sequence[str], reps: int, confidence: float) -> list[str]:
     """The report's body: score tables, probabilities of improvement, curves and the finished runs."""
     pngs = [figure["png"] for figure in data["curves"].values()]
@@ -217,6 +243,7 @@ def _tables(data: Mapping, notes: Sequence[str], reps: int, confidence: float) -
             data["area_under_curve"], online="area (online score on M_j averaged over the online evaluations)"
         ),
         "",
+        *_reevaluated_section(data),
         "## Probability of improvement of the ESR rows (final online score)",
         "",
         _improvement_table(data["probability_of_improvement"]),

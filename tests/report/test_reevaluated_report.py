@@ -39,6 +39,7 @@ def test_the_final_agents_evaluated_again_get_their_own_table_and_column(sweep_d
     assert "3 of the 5 finished runs were evaluated again" in text
     esr_0 = next(line for line in text.splitlines() if line.startswith("| reacher |") and "| esr | 0 |" in line)
     assert "| 10.0 (50) |" in esr_0
+    assert data["probability_of_improvement_reevaluated"] == []  # sac has no final agent evaluated again
 
 
 def test_without_a_final_evaluation_the_report_has_no_such_table(sweep_dir, tmp_path):  # noqa: F811
@@ -57,3 +58,17 @@ def test_a_final_evaluation_it_cannot_read_is_left_out_with_the_file_and_the_fix
     assert record.status == "finished" and record.final_evaluation is None
     _, data = write_sweep_report(sweep, tmp_path / "out", reps=REPS)
     assert data["reevaluated"] is None
+
+
+def test_the_esr_rows_probability_of_improvement_is_given_on_the_score_evaluated_again(sweep_dir, tmp_path):  # noqa: F811
+    for seed, value in AGAIN.items():
+        (sweep_dir / f"algo=esr,env=reacher,seed={seed}" / "final_evaluation.json").write_text(
+            final_evaluation("online", value)
+        )
+    (sweep_dir / "algo=sac,env=reacher,seed=0" / "final_evaluation.json").write_text(final_evaluation("online", 15.0))
+    text, data = write_sweep_report(scan_sweep(sweep_dir), tmp_path / "out", reps=REPS)
+    (improvement,) = data["probability_of_improvement_reevaluated"]
+    assert (improvement["x"], improvement["y"], improvement["cell"]) == ("esr", "sac", CELL)
+    assert improvement["probability"] == pytest.approx(2 / 3)  # 20 and 60 above sac's 15, 10 below
+    assert (improvement["runs_x"], improvement["runs_y"]) == (3, 1)
+    assert "| esr | sac | " + CELL + " | 0.67 [" in text

@@ -160,6 +160,7 @@ def _sweep_data(sweep: Sweep, rows: list[dict], reused: Sequence[Reuse]) -> dict
         "reevaluated": None,
         "probability_of_improvement": [],
         "probability_of_improvement_area": [],
+        "probability_of_improvement_reevaluated": [],
         "curves": {},
         "runs": rows,
     }
@@ -175,6 +176,7 @@ def _score_numbers(rows: Sequence[dict], **kwargs) -> dict:
         "reevaluated": score_summary(score_results(reevaluated, "reevaluated"), **kwargs) if reevaluated else None,
         "probability_of_improvement": improvements(rows, **kwargs),
         "probability_of_improvement_area": improvements(rows, "area", **kwargs),
+        "probability_of_improvement_reevaluated": improvements(reevaluated, "reevaluated", **kwargs),
     }
 
 
@@ -224,6 +226,10 @@ def _reevaluated_section(data: Mapping) -> list[str]:
         f"{len(again)} of the {len(rows)} finished runs were evaluated again (`recipes/evaluate_run.py RUN "
         f"--episodes N`, episodes none of the run's evaluations used); a cell's seeds are those runs'. The final "
         "score above rests on the run's last evaluation alone.",
+        "",
+        "Probability of improvement of the ESR rows on this score:",
+        "",
+        _improvement_table(data["probability_of_improvement_reevaluated"]),
         "",
     ]
 

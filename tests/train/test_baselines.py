@@ -2,6 +2,7 @@
 method's switch to online does what docs/method.md section 5 says."""
 
 import dataclasses
+import warnings
 
 import pytest
 import torch
@@ -142,13 +143,22 @@ def test_td3bc_updates_the_actor_every_second_step_only():
 
 
 # ---------------------------------------------------------------------------- PEX
-def test_pex_freezes_pi0_trains_a_new_pi1_from_the_offline_critics():
+@pytest.fixture
+def rl_warnings_on(monkeypatch):
+    """TorchRL's own warnings, which tests/conftest.py turns off, on for this test."""
+    monkeypatch.setattr("torchrl.objectives.common.rl_warnings", lambda: True)
+
+
+def test_pex_freezes_pi0_trains_a_new_pi1_from_the_offline_critics(rl_warnings_on):
     agent = make_agent("pex")
     agent.update(batch())
     offline_actor = {k: v.clone() for k, v in agent.loss.actor_network_params.flatten_keys(".").items()}
     offline_q = agent.loss.qvalue_network_params.data.clone()
     offline_v = agent.loss.value_network_params.data.clone()
-    agent.start_finetuning()
+    offline_target_q = agent.loss.target_qvalue_network_params.data.clone()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # TorchRL's "no target network updater" among them
+        agent.start_finetuning()
 
     assert isinstance(agent.policy, PEXPolicy)
     pi0 = dict(agent.offline_actor.named_parameters())
@@ -162,6 +172,7 @@ def test_pex_freezes_pi0_trains_a_new_pi1_from_the_offline_critics():
     assert (agent.loss.qvalue_network_params.data == offline_q).all() and (
         agent.loss.value_network_params.data == offline_v
     ).all()
+    assert (agent.loss.target_qvalue_network_params.data == offline_target_q).all()
     assert not any(
         p.data_ptr() in {q.data_ptr() for q in agent.optimizer.param_groups[0]["params"]} for p in pi0.values()
     )
@@ -171,18 +182,24 @@ def test_pex_freezes_pi0_trains_a_new_pi1_from_the_offline_critics():
         agent.update(batch())
     assert all(torch.equal(p, offline_actor[k]) for k, p in zip(offline_actor, agent.offline_actor.parameters()))
     assert changed(pi1_before, flat_params(agent.loss.actor_network_params))
+    target_q = agent.loss.target_qvalue_network_params.data
+    assert not (target_q == offline_target_q).all()  # the carried-over targets follow the critics online
     acted = agent.policy(batch(5).select("observation"))
     assert acted["action"].shape == (5, ACT) and torch.allclose(acted["pex_probs"].sum(-1), torch.ones(5))
 
 
 # ---------------------------------------------------------------------------- PROTO
-def test_proto_starts_from_the_iql_networks_and_anneals_tau_on_per_update():
+def test_proto_starts_from_the_iql_networks_and_anneals_tau_on_per_update(rl_warnings_on):
     agent = make_agent("proto", tau_on_start=1.0, tau_on_end=0.2, tau_on_steps=4)
     agent.update(batch())
     actor = agent.loss.actor_network_params.data.clone()
     q = agent.loss.qvalue_network_params.data.clone()
-    agent.start_finetuning()
+    target_q = agent.loss.target_qvalue_network_params.data.clone()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        agent.start_finetuning()
     assert (agent.loss.actor_network_params.data == actor).all()
+    assert (agent.loss.target_qvalue_network_params.data == target_q).all()
     assert (agent.loss.target_actor_network_params.data == actor).all()  # pi_bar starts at pi_0
     assert (agent.loss.qvalue_network_params.data == q).all()
     schedule = LinearAnneal(1.0, 0.2, 4)

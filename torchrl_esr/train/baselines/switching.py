@@ -27,7 +27,8 @@ from torchrl_esr.train.baselines.offline import make_iql_loss
 
 
 def copy_params(target_loss, source_loss, names: tuple[str, ...]) -> None:
-    """Copy the functional parameter groups ``names`` (e.g. ``qvalue_network_params``) between losses."""
+    """Copy the functional parameter groups ``names`` (e.g. ``qvalue_network_params``) between losses, in
+    place (an optimizer or target updater already holding ``target_loss``'s tensors keeps them)."""
     for name in names:
         getattr(target_loss, name).data.update_(getattr(source_loss, name).data)
 
@@ -50,9 +51,10 @@ class PEXAgent(BaselineAgent):
         offline = self.loss
         self.offline_actor = copy.deepcopy(offline.actor_network).requires_grad_(False)
         online = make_iql_loss(self.algo, self.network, *self.dims, loss_class=PEXLoss)
-        copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params", "value_network_params"))
         policy = PEXPolicy.from_loss(online, self.offline_actor, inv_temperature=self.algo.inv_temperature)
         self.replace_loss(online, policy, tau=self.algo.tau)
+        # after replace_loss, in place: TorchRL warns of a loss's targets read before an updater is attached
+        copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params", "value_network_params"))
 
     def state_modules(self) -> dict[str, nn.Module]:
         if self.offline_actor is None:
@@ -92,9 +94,9 @@ class PROTOAgent(BaselineAgent):
             target_entropy=target_entropy(self.algo.target_entropy, action_dim),
         )
         online.make_value_estimator(gamma=self.algo.gamma)
-        copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params"))
         online.register_buffer("online_updates", torch.zeros((), dtype=torch.long))
         self.replace_loss(online, online.actor_network, tau=self.algo.tau)
+        copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params"))  # as PEX's
         self.online = True
 
     def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase:

@@ -2,7 +2,7 @@
 
     python recipes/evaluate_run.py runs/x                                  # 50 episodes of the online task
     python recipes/evaluate_run.py runs/x --episodes 200 --out /tmp/x.json
-    python recipes/evaluate_run.py runs/x --phase offline --out runs/x/pretrained_evaluation.json
+    python recipes/evaluate_run.py runs/x --phase offline                  # its pre-trained agent, on M_i
     python recipes/evaluate_run.py runs/x --episodes 5 --eval-seed 45000  # seed 0's last eval at 25000 frames
 
 Rebuilds the run's data normalisation, envs and agent from its config.yaml, loads the agent it
@@ -10,8 +10,9 @@ ended with (the online phase: its final checkpoint; the offline phase: its pretr
 evaluates it on episodes seeded apart from all of the run's own evaluations (run seed +
 10,000,000; ``--eval-seed`` chooses another: the run's evaluations were seeded seed + 10,000 +
 step offline and seed + 20,000 + frames online). Prints one line and writes the result, each
-episode's return included, as JSON to ``--out`` (default RUN_DIR/final_evaluation.json), never
-over an existing file. Nothing else is written. A folder or file to fix stops it with its
+episode's return included, as JSON to ``--out`` (default RUN_DIR/final_evaluation.json, offline
+RUN_DIR/pretrained_evaluation.json: where ``archive_runs.py`` packs it and ``report.py`` reads it),
+never over an existing file. Nothing else is written. A folder or file to fix stops it with its
 message alone (exit status 2).
 """
 
@@ -36,7 +37,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="the episodes' seed (default: the run seed + 10,000,000)")  # fmt: skip
     parser.add_argument("--threads", type=int, default=1, help="intra-op threads (default 1)")
     parser.add_argument(
-        "--out", type=Path, default=None, help="the JSON file to write (default RUN_DIR/final_evaluation.json)"
+        "--out",
+        type=Path,
+        default=None,
+        help="the JSON file to write (default RUN_DIR/final_evaluation.json; offline: pretrained_evaluation.json)",
     )
     return parser.parse_args(argv)
 
@@ -44,7 +48,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 @exit_on_user_error  # a folder or file to fix: its message alone, exit status 2
 def main(argv=None) -> None:
     args = parse_args(argv)
-    out = args.out or RunLayout(args.run_dir).final_evaluation_file  # a pack of the run keeps it (archive_runs.py)
+    out = args.out or RunLayout(args.run_dir).evaluation_file(args.phase)  # packed with the run (archive_runs.py)
     if out.exists():
         raise ConfigError(
             f"{out} exists already; it is never overwritten. Fix: give --out another path, or delete {out}."

@@ -68,6 +68,16 @@ def test_the_command_writes_each_episodes_return_and_never_overwrites(finished_r
     assert "Traceback" not in again.stderr and out.read_text() == written
 
 
+def test_each_phase_is_written_into_the_run_folder_under_its_own_name(finished_run, tmp_path):
+    run_dir, _ = finished_run
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    done = evaluate_cli(copy, "--phase", "offline", "--episodes", 1)
+    assert done.returncode == 0, done.stderr[-4000:]
+    assert json.loads((copy / "pretrained_evaluation.json").read_text())["phase"] == "offline"
+    assert not (copy / "final_evaluation.json").exists()  # where the final agent's goes: report.py reads both
+
+
 def test_a_folder_without_summary_is_refused(finished_run, tmp_path):
     run_dir, _ = finished_run
     unfinished = tmp_path / "unfinished"

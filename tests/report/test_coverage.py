@@ -5,10 +5,9 @@ from __future__ import annotations
 import pytest
 
 from torchrl_esr.report.coverage import (
-    AGAIN,
-    AREA,
     DOES_NOT_HOLD,
     HOLDS,
+    MEASURES,
     NOT_JUDGED,
     READINGS,
     WITHIN_NOISE,
@@ -105,7 +104,7 @@ def test_a_reading_is_not_judged_without_a_level_it_needs(key):
 
 
 def test_the_online_readings_are_judged_again_on_the_area_and_only_they():
-    on_area = {reading.key: reading.on_online(AREA) for reading in READINGS}
+    on_area = {reading.key: reading.with_metrics(MEASURES["on the online area"]) for reading in READINGS}
     assert on_area["R1"] is None and on_area["R3"] is None  # offline readings: no second verdict
     scores = CoverageScores(report_data(PAPER_LIKE), reps=REPS)
     for key in ("R2", "R4", "R5"):
@@ -160,23 +159,30 @@ def test_a_sweep_of_several_env_pairs_is_refused():
         CoverageScores(data)
 
 
-def test_where_the_final_agents_were_evaluated_again_the_online_readings_are_judged_on_that_too(tmp_path):
+def test_where_the_agents_were_evaluated_again_every_reading_is_judged_on_those_scores_too(tmp_path):
     data = report_data(PAPER_LIKE)
-    for row in data["runs"]:  # evaluated again: the final scores, but vanilla's expert agent well above them
+    for row in data["runs"]:  # evaluated again: the same scores, but vanilla's expert well above them
         broken = (row["method"], row["level"]) == ("esr_vanilla", "expert")
+        row["offline_reevaluated"] = row["offline"] + (500.0 if broken else 0.0)
         row["reevaluated"] = row["online"] + (300.0 if broken else 0.0)
-    data["reevaluated"] = score_summary(score_results(data["runs"], "reevaluated"), reps=REPS, seed=0)
+    kwargs = {"reps": REPS, "seed": 0}
+    data["reevaluated"] = score_summary(score_results(data["runs"], "reevaluated", "offline_reevaluated"), **kwargs)
     scores = CoverageScores(data, reps=REPS)
-    on_again = {reading.key: reading.on_online(AGAIN) for reading in READINGS}
-    assert on_again["R1"] is None and on_again["R3"] is None
-    assert on_again["R2"].judge(scores)[0] == DOES_NOT_HOLD  # vanilla expert 350 above medium-replay 300
-    assert on_again["R5"].judge(scores)[0] == HOLDS
+    again = {reading.key: reading.with_metrics(MEASURES["on the agents evaluated again"]) for reading in READINGS}
+    assert again["R1"].judge(scores)[0] == DOES_NOT_HOLD  # vanilla expert 550 above replay 400 offline
+    assert again["R2"].judge(scores)[0] == DOES_NOT_HOLD  # vanilla expert 350 above medium-replay 300 online
+    assert again["R4"].judge(scores)[0] == HOLDS  # esr's numbers unchanged
     text = write_coverage(scores, ("roll", "walk"), tmp_path)
-    assert "| on the online area | on the final agent evaluated again |" in text
-    assert "| final agent on walk, evaluated again |" in text and "| expert | esr_vanilla | 3 |" in text
-    r2 = next(line for line in text.splitlines() if line.startswith("| R2 |"))
+    assert "| verdict | on the online area | on the agents evaluated again |" in text
+    assert (
+        "| offline on roll | pre-trained agent on roll, evaluated again | final online on walk | "
+        "final agent on walk, evaluated again | online area on walk |"
+    ) in text
+    r1, r2 = (next(line for line in text.splitlines() if line.startswith(f"| {key} |")) for key in ("R1", "R2"))
+    assert r1.endswith("| **holds** | — | **does not hold** |")  # no area for an offline reading
     assert r2.endswith("| **holds** | **holds** | **does not hold** |")
-    assert "On the final agent evaluated again: does not hold" in text
+    assert "On the agents evaluated again: does not hold" in text
+    assert "esr_vanilla expert 550.0 [" in text
 
 
 def test_without_evaluations_again_there_is_no_such_column(tmp_path):

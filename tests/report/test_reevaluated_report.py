@@ -1,5 +1,5 @@
-"""The report reads a run's final_evaluation.json (recipes/evaluate_run.py): its table, its column, and
-a file it cannot read left out with a warning."""
+"""The report reads a run's agents evaluated again (recipes/evaluate_run.py: final_evaluation.json and
+pretrained_evaluation.json): their table, their column, and a file it cannot read left out with a warning."""
 
 from __future__ import annotations
 
@@ -19,26 +19,31 @@ def final_evaluation(phase: str, value: float, episodes: int = 50) -> str:
     return json.dumps({"phase": phase, "episodes": episodes, "return": value, "returns": [value] * episodes})
 
 
-def test_the_final_agents_evaluated_again_get_their_own_table_and_column(sweep_dir, tmp_path):  # noqa: F811
+def test_the_agents_evaluated_again_get_their_own_table_and_column(sweep_dir, tmp_path):  # noqa: F811
     for seed, value in AGAIN.items():
         (sweep_dir / f"algo=esr,env=reacher,seed={seed}" / "final_evaluation.json").write_text(
             final_evaluation("online", value)
         )
-    # an evaluation of the pre-trained agent is no score of the final online one
-    (sweep_dir / "algo=sac,env=reacher,seed=0" / "final_evaluation.json").write_text(final_evaluation("offline", 99.0))
+    (sweep_dir / "algo=esr,env=reacher,seed=0" / "pretrained_evaluation.json").write_text(
+        final_evaluation("offline", 4.0)
+    )
     text, data = write_sweep_report(scan_sweep(sweep_dir), tmp_path / "out", reps=REPS)
 
     again = data["reevaluated"]["algos"]
     assert list(again) == ["esr"]
     assert again["esr"]["envs"][CELL]["online"]["mean"] == pytest.approx(30.0)
     assert again["esr"]["envs"][CELL]["online"]["seeds"] == 3
+    assert again["esr"]["envs"][CELL]["offline"]["mean"] == pytest.approx(4.0)  # the pre-trained agent's, 1 seed
     rows = {(row["method"], row["seed"]): row for row in data["runs"]}
     assert (rows["esr", 0]["reevaluated"], rows["esr", 0]["reevaluated_episodes"]) == (10.0, 50)
+    assert (rows["esr", 0]["offline_reevaluated"], rows["esr", 1]["offline_reevaluated"]) == (4.0, None)
     assert rows["esr", 3]["reevaluated"] is None and rows["sac", 0]["reevaluated"] is None
-    assert "## The final online agent evaluated again on 50 episodes" in text
-    assert "3 of the 5 finished runs were evaluated again" in text
-    esr_0 = next(line for line in text.splitlines() if line.startswith("| reacher |") and "| esr | 0 |" in line)
-    assert "| 10.0 (50) |" in esr_0
+    assert "## The agents evaluated again on 50 episodes" in text
+    assert "3 of the 5 finished runs had their final agent evaluated again, 1 of those their pre-trained" in text
+    assert "The pre-trained agent's score on M_i → the final online agent's score on M_j" in text
+    lines = [line for line in text.splitlines() if line.startswith("| reacher |")]
+    assert "| 4.0 / 10.0 (50) |" in next(line for line in lines if "| esr | 0 |" in line)
+    assert "| — / 20.0 (50) |" in next(line for line in lines if "| esr | 1 |" in line)
     assert data["probability_of_improvement_reevaluated"] == []  # sac has no final agent evaluated again
 
 
@@ -48,14 +53,19 @@ def test_without_a_final_evaluation_the_report_has_no_such_table(sweep_dir, tmp_
     assert all(row["reevaluated"] is None for row in data["runs"])
 
 
-@pytest.mark.parametrize("contents", ["{not json", '{"return": 5.0}', "[1, 2]"])
-def test_a_final_evaluation_it_cannot_read_is_left_out_with_the_file_and_the_fix(sweep_dir, tmp_path, contents):  # noqa: F811
+@pytest.mark.parametrize(
+    "contents", ["{not json", '{"return": 5.0}', "[1, 2]", final_evaluation("offline", 5.0)]
+)  # the last: the pre-trained agent's evaluation under the final agent's name
+def test_an_evaluation_it_cannot_read_is_left_out_with_the_file_and_the_fix(sweep_dir, tmp_path, contents):  # noqa: F811
     run = sweep_dir / "algo=esr,env=reacher,seed=0"
     (run / "final_evaluation.json").write_text(contents)
-    with pytest.warns(UserWarning, match=r"final_evaluation.json: not a final evaluation .* recipes/evaluate_run.py"):
+    warning = (
+        r"final_evaluation.json: not an evaluation of the online agent .* recipes/evaluate_run.py .* --phase online"
+    )
+    with pytest.warns(UserWarning, match=warning):
         sweep = scan_sweep(sweep_dir)
     (record,) = [r for r in sweep.records if r.path == run]
-    assert record.status == "finished" and record.final_evaluation is None
+    assert record.status == "finished" and record.evaluations == {}
     _, data = write_sweep_report(sweep, tmp_path / "out", reps=REPS)
     assert data["reevaluated"] is None
 

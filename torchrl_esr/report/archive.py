@@ -3,8 +3,8 @@
 Run folders hold checkpoints and a pre-trained agent (megabytes to gigabytes) and may not
 outlive the machine that ran them. :func:`archive_finished_runs` packs the small files of each
 finished run of a sweep folder (``config.yaml``, ``overrides.yaml``, ``summary.json``, the CSV
-metrics under ``logs/`` and, where ``recipes/evaluate_run.py`` wrote one before the run was packed,
-``final_evaluation.json``; the run's ``learning_curve.png`` is left out, as it is drawn again from
+metrics under ``logs/`` and, where ``recipes/evaluate_run.py`` wrote them, ``final_evaluation.json``
+and ``pretrained_evaluation.json``; the run's ``learning_curve.png`` is left out, as it is drawn again from
 the CSVs) into ``runs.tar.xz`` of an archive folder, beside a copy of the sweep's
 ``multirun.yaml``, e.g. under ``benchmarks/results/`` to be committed. The report
 (``recipes/report.py``) reads the archive as it reads the sweep. On a new machine,
@@ -13,7 +13,7 @@ then finds each of those runs finished and trains nothing for it.
 
 A run is finished when its ``summary.json`` exists (the recipe writes it last). Nothing is
 overwritten: a run already in the pack keeps every file it has there (a kept file its folder has
-gained since, a ``final_evaluation.json`` written after the run was packed, joins it), and a run
+gained since, an evaluation written after the run was packed, joins it), and a run
 already in the sweep folder on restoring is left as it is.
 
 The pack is a tar archive compressed with xz one run at a time (an xz stream per run, which
@@ -41,7 +41,7 @@ from pathlib import Path, PurePosixPath
 
 import yaml
 
-from torchrl_esr.runs.layout import CONFIG_FILE, FINAL_EVALUATION_FILE, LOG_DIR, OVERRIDES_FILE, SUMMARY_FILE
+from torchrl_esr.runs.layout import CONFIG_FILE, EVALUATION_FILES, LOG_DIR, OVERRIDES_FILE, SUMMARY_FILE
 
 __all__ = [
     "KEPT_FILES",
@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 PACK_FILE = "runs.tar.xz"
-KEPT_FILES = (CONFIG_FILE, OVERRIDES_FILE, SUMMARY_FILE, FINAL_EVALUATION_FILE)  # the last where written
+KEPT_FILES = (CONFIG_FILE, OVERRIDES_FILE, SUMMARY_FILE, *EVALUATION_FILES.values())  # the last two where written
 KEPT_LOGS = "**/*.csv"  # under the run's LOG_DIR
 _SWEEP_FILE = "multirun.yaml"
 _REPORT_DIR = "report"  # recipes/report.py's output in a sweep folder: no run under it

@@ -16,10 +16,11 @@ score on M_i, the final online score on M_j and the online area) and judges each
 
 The paper reads its fine-tuning claims off learning curves, so every reading stated on the final
 online score is also judged on the online area (the mean over the online evaluations: the whole
-curve, and as many times the evaluation episodes as there are evaluations), and, where the runs'
-final agents were evaluated again on many episodes (``recipes/evaluate_run.py``), on that score:
-:meth:`Reading.on_online`, a verdict column each. The readings themselves, fixed before the runs,
-stay as stated.
+curve, and as many times the evaluation episodes as there are evaluations); and where the runs'
+agents were evaluated again on many episodes (``recipes/evaluate_run.py``: the final agent, and
+the pre-trained one with ``--phase offline``), every reading is judged on those scores too.
+:meth:`Reading.with_metrics` makes each, a verdict column each (:data:`MEASURES`). The readings
+themselves, fixed before the runs, stay as stated.
 
 A reading is data: a few :class:`Above` comparisons of quantities, a level's mean
 (:class:`LevelMean`, the report's own aggregate), the range of a method's level means
@@ -43,6 +44,7 @@ from torchrl_esr.report.grid import Sweep
 
 __all__ = [
     "LEVELS",
+    "MEASURES",
     "READINGS",
     "Above",
     "CoverageScores",
@@ -56,7 +58,9 @@ __all__ = [
 
 LEVELS = ("medium", "medium-replay", "expert", "replay")  # the paper's four data levels
 VANILLA, ESR = "esr_vanilla", "esr"
-OFFLINE, ONLINE, AREA, AGAIN = "offline", "online", "area", "reevaluated"  # the numbers of a run's report row
+# The numbers of a run's report row: the last offline and online evaluations, the online area, and the
+# pre-trained and final agents evaluated again
+OFFLINE, ONLINE, AREA, OFFLINE_AGAIN, AGAIN = "offline", "online", "area", "offline_reevaluated", "reevaluated"
 HOLDS, WITHIN_NOISE, DOES_NOT_HOLD, NOT_JUDGED = (
     "holds",
     "holds on the means, within noise",
@@ -67,7 +71,13 @@ _AGGREGATE_OF = {
     OFFLINE: ("final", "offline"),
     ONLINE: ("final", "online"),
     AREA: ("area_under_curve", "online"),
+    OFFLINE_AGAIN: ("reevaluated", "offline"),
     AGAIN: ("reevaluated", "online"),
+}
+# The other measures a reading is judged on (its column heading -> the metrics swapped in)
+MEASURES = {
+    "on the online area": {ONLINE: AREA},
+    "on the agents evaluated again": {OFFLINE: OFFLINE_AGAIN, ONLINE: AGAIN},
 }
 
 
@@ -213,14 +223,14 @@ class Reading:
         judged = [comparison.judge(scores) for comparison in self.comparisons]
         return max((verdict for verdict, _ in judged), key=_ORDER.index), judged
 
-    def on_online(self, metric: str) -> Reading | None:
-        """This reading with ``metric`` (:data:`AREA` or :data:`AGAIN`) in place of the final online score;
-        None if it reads no online score."""
-        if not any(q.metric == ONLINE for c in self.comparisons for q in (c.greater, c.smaller)):
+    def with_metrics(self, swaps: Mapping[str, str]) -> Reading | None:
+        """This reading with each metric of ``swaps`` in place of its key (one of :data:`MEASURES`);
+        None if it reads none of them."""
+        if not any(q.metric in swaps for c in self.comparisons for q in (c.greater, c.smaller)):
             return None
 
         def swap(quantity: Quantity) -> Quantity:
-            return replace(quantity, metric=metric) if quantity.metric == ONLINE else quantity
+            return replace(quantity, metric=swaps.get(quantity.metric, quantity.metric))
 
         return replace(self, comparisons=tuple(Above(swap(c.greater), swap(c.smaller)) for c in self.comparisons))
 
@@ -303,18 +313,16 @@ def _score_table(scores: CoverageScores, labels: Mapping[str, str]) -> list[str]
     return lines
 
 
-def _online_metrics(scores: CoverageScores) -> tuple[str, ...]:
-    """The other online scores a reading is judged on: the area, and the final agents evaluated again where
-    some run was."""
-    return (AREA, AGAIN) if scores.data.get("reevaluated") is not None else (AREA,)
-
-
-_JUDGED_AGAIN_ON = {AREA: "on the online area", AGAIN: "on the final agent evaluated again"}
+def _measures(scores: CoverageScores) -> dict[str, Mapping[str, str]]:
+    """The :data:`MEASURES` the sweep has numbers for: the area, and the agents evaluated again where some
+    run's final agent was."""
+    again = scores.data.get("reevaluated") is not None
+    return {heading: swaps for heading, swaps in MEASURES.items() if again or AGAIN not in swaps.values()}
 
 
 def _reading_lines(scores: CoverageScores) -> list[str]:
-    others = _online_metrics(scores)
-    header = ["reading", "section", "claim", "verdict", *(_JUDGED_AGAIN_ON[m] for m in others)]
+    measures = _measures(scores)
+    header = ["reading", "section", "claim", "verdict", *measures]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     details = []
     for reading in READINGS:
@@ -322,14 +330,14 @@ def _reading_lines(scores: CoverageScores) -> list[str]:
         cells = []
         details += [f"### {reading.key}: {verdict}", ""]
         details += [f"- {numbers}: {one}" for one, numbers in judged] + [""]
-        for metric in others:
-            again = reading.on_online(metric)
-            if again is None:
+        for heading, swaps in measures.items():
+            other = reading.with_metrics(swaps)
+            if other is None:
                 cells.append("—")
                 continue
-            other_verdict, other_judged = again.judge(scores)
+            other_verdict, other_judged = other.judge(scores)
             cells.append(f"**{other_verdict}**")
-            details += [f"{_JUDGED_AGAIN_ON[metric].capitalize()}: {other_verdict}", ""]
+            details += [f"{heading.capitalize()}: {other_verdict}", ""]
             details += [f"- {numbers}: {one}" for one, numbers in other_judged] + [""]
         lines.append(
             f"| {reading.key} | {reading.section} | {reading.claim} | **{verdict}** | " + " | ".join(cells) + " |"
@@ -367,9 +375,14 @@ def write_coverage(
     """Write ``coverage.md`` and ``coverage.png`` under ``out``; returns the Markdown text."""
     out = Path(out)
     offline, online = tasks
-    labels = {OFFLINE: f"offline on {offline}", ONLINE: f"final online on {online}", AREA: f"online area on {online}"}
-    if AGAIN in _online_metrics(scores):
-        labels[AGAIN] = f"final agent on {online}, evaluated again"
+    again = len(_measures(scores)) == len(MEASURES)
+    labels = {
+        OFFLINE: f"offline on {offline}",
+        **({OFFLINE_AGAIN: f"pre-trained agent on {offline}, evaluated again"} if again else {}),
+        ONLINE: f"final online on {online}",
+        **({AGAIN: f"final agent on {online}, evaluated again"} if again else {}),
+        AREA: f"online area on {online}",
+    }
     text = "\n".join(
         [
             f"# Data coverage: `{scores.env}`, pre-trained on {offline}, fine-tuned on {online}",
@@ -379,9 +392,9 @@ def write_coverage(
             "report.md): the offline score at the end of pre-training, the final online score, the online area "
             "(the online score averaged over the online evaluations)"
             + (
-                ", and the final online agent evaluated again on many fresh episodes (`recipes/evaluate_run.py`; "
-                "report.md says how many, and of which runs)."
-                if AGAIN in labels
+                ", and the pre-trained and final agents evaluated again on many fresh episodes "
+                "(`recipes/evaluate_run.py`; report.md says how many, and of which runs)."
+                if again
                 else "."
             ),
             "",
@@ -397,7 +410,12 @@ def write_coverage(
             "CIs from a bootstrap over seeds within each level (torchrl_esr/report/coverage.py). The paper reads its "
             "fine-tuning claims off learning curves: a reading stated on the final online score is also judged on "
             "the online area"
-            + (" and on the final agent evaluated again" if AGAIN in labels else "")
+            + (
+                "; and every reading is judged on the agents evaluated again (the pre-trained one for an offline "
+                "score, the final one for an online score)"
+                if again
+                else ""
+            )
             + " (the last columns), the readings themselves unchanged.",
             "",
             *_reading_lines(scores),

@@ -12,8 +12,8 @@ A grid point is ``(env, algo, level, seed)`` plus the values of any other swept 
 Every point has a status:
 
 - ``finished``: ``summary.json`` exists and holds an online evaluation (its record also carries the
-  run's ``final_evaluation.json``, the final agent evaluated again on many episodes, where
-  ``recipes/evaluate_run.py`` wrote one);
+  run's final and pre-trained agents evaluated again on many episodes, ``final_evaluation.json``
+  and ``pretrained_evaluation.json``, where ``recipes/evaluate_run.py`` wrote them);
 - ``running``: no ``summary.json`` and a ``.lock`` held by a live process
   (:func:`torchrl_esr.runs.lock.lock_is_held`). Locks are seen from this host only;
 - ``stopped``: a begun run (``config.yaml``) with no ``summary.json``, no live lock and no
@@ -47,7 +47,15 @@ from pathlib import Path
 import yaml
 
 from torchrl_esr.report.archive import PACK_FILE, unpack_runs
-from torchrl_esr.runs.layout import CONFIG_FILE, ERROR_FILE, HYDRA_DIR, OVERRIDES_FILE, SUMMARY_FILE, RunLayout
+from torchrl_esr.runs.layout import (
+    CONFIG_FILE,
+    ERROR_FILE,
+    EVALUATION_FILES,
+    HYDRA_DIR,
+    OVERRIDES_FILE,
+    SUMMARY_FILE,
+    RunLayout,
+)
 from torchrl_esr.runs.lock import lock_is_held
 
 __all__ = [
@@ -111,8 +119,8 @@ class GridPoint:
 @dataclass
 class RunRecord:
     """A grid point and what its folder holds (``path`` is None for a missing point; ``config`` is the
-    run's resolved ``config.yaml``, empty where it has none; ``final_evaluation`` its
-    ``final_evaluation.json``, None where it has none)."""
+    run's resolved ``config.yaml``, empty where it has none; ``evaluations`` its agents evaluated again,
+    by phase: ``{"online": final_evaluation.json, "offline": pretrained_evaluation.json}``, those it has)."""
 
     point: GridPoint
     status: str
@@ -120,7 +128,7 @@ class RunRecord:
     summary: dict | None = None
     note: str | None = None
     config: dict = field(default_factory=dict)
-    final_evaluation: dict | None = None
+    evaluations: dict[str, dict] = field(default_factory=dict)
 
 
 @dataclass
@@ -276,27 +284,33 @@ def _summary_record(point: GridPoint, layout: RunLayout) -> RunRecord:
         return RunRecord(point, "failed", layout.path, note=f"{SUMMARY_FILE} unreadable ({err})")
     if not (summary.get("online") or {}).get("score"):
         return RunRecord(point, "failed", layout.path, summary, note=f"{SUMMARY_FILE} holds no online evaluation")
-    return RunRecord(point, "finished", layout.path, summary, final_evaluation=_final_evaluation(layout))
+    return RunRecord(point, "finished", layout.path, summary, evaluations=_evaluations(layout))
 
 
-def _final_evaluation(layout: RunLayout) -> dict | None:
-    """The run's ``final_evaluation.json``, or None without one; an unreadable one is left out with a warning
-    (the run stays finished: its own evaluations are intact)."""
-    file = layout.final_evaluation_file
-    if not file.is_file():
-        return None
-    try:
-        evaluation = json.loads(file.read_text())
-    except json.JSONDecodeError as err:
-        evaluation = err
-    if not isinstance(evaluation, dict) or not {"phase", "episodes", "return"} <= set(evaluation):
+def _evaluations(layout: RunLayout) -> dict[str, dict]:
+    """The run's agents evaluated again, by phase (those it has); a file that is not one of
+    ``recipes/evaluate_run.py``'s for its phase is left out with a warning (the run stays finished: its
+    own evaluations are intact)."""
+    found = {}
+    for phase in EVALUATION_FILES:
+        file = layout.evaluation_file(phase)
+        if not file.is_file():
+            continue
+        try:
+            evaluation = json.loads(file.read_text())
+        except json.JSONDecodeError as err:
+            evaluation = err
+        readable = isinstance(evaluation, dict) and {"episodes", "return"} <= set(evaluation)
+        if readable and evaluation.get("phase") == phase:
+            found[phase] = evaluation
+            continue
         warnings.warn(
-            f"{file}: not a final evaluation written by recipes/evaluate_run.py ({evaluation!r:.80}); left out of "
-            f"the report. Remove it and evaluate again: python recipes/evaluate_run.py {layout.path} --episodes 50",
+            f"{file}: not an evaluation of the {phase} agent written by recipes/evaluate_run.py "
+            f"({evaluation!r:.80}); left out of the report. Remove it and evaluate again: "
+            f"python recipes/evaluate_run.py {layout.path} --phase {phase} --episodes 50",
             stacklevel=2,
         )
-        return None
-    return evaluation
+    return found
 
 
 def _unfinished_record(point: GridPoint, layout: RunLayout, config: Mapping) -> RunRecord:

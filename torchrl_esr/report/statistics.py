@@ -4,8 +4,9 @@ improvement, and the learning curves aligned per cell and pooled over cells (no 
 Scores: the evaluation's ``score`` where the env family has one (success x 100), else ``return``;
 offline = last evaluation on M_i (none for methods without pre-training), online = last evaluation
 on M_j, area = mean over the online evaluations (the area under the learning curve divided by its
-length, for evenly spaced evaluations), reevaluated = the final online agent's score on the many
-episodes of its ``final_evaluation.json`` (``recipes/evaluate_run.py``; None without one).
+length, for evenly spaced evaluations), reevaluated and offline_reevaluated = the final online
+agent's score on the many episodes of ``final_evaluation.json``, and the pre-trained agent's of
+``pretrained_evaluation.json`` (``recipes/evaluate_run.py``; None without one).
 Aggregates are :mod:`torchrl_esr.report.aggregate`'s IQM with stratified-bootstrap intervals over
 seeds; the probability of improvement is rliable's (``metrics.probability_of_improvement``,
 Mann-Whitney U, computed by :func:`pairwise_improvement`) with its stratified-bootstrap interval.
@@ -53,18 +54,17 @@ def run_score(metrics: Mapping) -> float:
     raise ValueError(f"an evaluation has none of {METRICS}: {sorted(metrics)}")
 
 
-def _reevaluated(record: RunRecord) -> tuple[float | None, int | None]:
-    """The score and episodes of the run's final online agent evaluated again, or (None, None)."""
-    evaluation = record.final_evaluation
-    if evaluation is None or evaluation["phase"] != "online":
-        return None, None
-    return run_score(evaluation), int(evaluation["episodes"])
+def _evaluated_again(record: RunRecord, phase: str) -> tuple[float | None, int | None]:
+    """The score and episodes of the run's ``phase`` agent evaluated again, or (None, None)."""
+    evaluation = record.evaluations.get(phase)
+    return (None, None) if evaluation is None else (run_score(evaluation), int(evaluation["episodes"]))
 
 
 def run_row(record: RunRecord) -> dict:
     """One finished run's row: its point, offline, online, area and re-evaluated scores, its curve and times."""
     summary = record.summary
-    reevaluated, reevaluated_episodes = _reevaluated(record)
+    reevaluated, reevaluated_episodes = _evaluated_again(record, "online")
+    offline_reevaluated, offline_reevaluated_episodes = _evaluated_again(record, "offline")
     offline, online = summary.get("offline") or {}, summary["online"]
     curve = [(int(step), run_score(metrics)) for step, metrics in online.get("evals") or []]
     if not curve:
@@ -80,6 +80,8 @@ def run_row(record: RunRecord) -> dict:
         "area": float(np.mean(values)),
         "reevaluated": reevaluated,
         "reevaluated_episodes": reevaluated_episodes,
+        "offline_reevaluated": offline_reevaluated,
+        "offline_reevaluated_episodes": offline_reevaluated_episodes,
         "curve_steps": [step for step, _ in curve],
         "curve": values,
         "offline_seconds": offline.get("seconds"),
@@ -89,14 +91,15 @@ def run_row(record: RunRecord) -> dict:
     }
 
 
-def score_results(rows: Sequence[dict], key: str) -> dict:
-    """``{method: {cell: {"offline": [...] or None, "online": [...]}}}`` for :func:`score_summary`."""
+def score_results(rows: Sequence[dict], key: str, offline_key: str = "offline") -> dict:
+    """``{method: {cell: {"offline": [...] or None, "online": [...]}}}`` of ``row[offline_key]`` and
+    ``row[key]``, for :func:`score_summary`."""
     results: dict = {}
     for row in rows:
         cell = results.setdefault(row["method"], {}).setdefault(row["cell"], {"offline": [], "online": []})
         cell["online"].append(row[key])
-        if row["offline"] is not None:
-            cell["offline"].append(row["offline"])
+        if row[offline_key] is not None:
+            cell["offline"].append(row[offline_key])
     for per_cell in results.values():
         for cell in per_cell.values():
             cell["offline"] = cell["offline"] or None  # no pre-training (e.g. SAC from scratch)

@@ -167,14 +167,22 @@ def _seeds_label(entry: Mapping) -> str:
     return f"{span} seed" + ("" if counts == [1] else "s")
 
 
-def format_score_table(summary: Mapping, *, decimals: int = 1, metric: str = "score", online: str | None = None) -> str:
+def format_score_table(
+    summary: Mapping,
+    *,
+    decimals: int = 1,
+    metric: str = "score",
+    online: str | None = None,
+    offline: str | None = None,
+) -> str:
     """Render a :func:`score_summary` as a Markdown table with its legend and footnotes.
 
     Rows are environments (plus "IQM over envs" when there are several), columns are
     algorithms headed with their seed count; a cell reads
     ``offline IQM [low, high] → online IQM [low, high]``, "—" where a phase was not run.
-    ``metric`` names the number in the legend (e.g. "return"); ``online`` says what the online
-    number is where it is not the final one (default: the ``metric`` after fine-tuning).
+    ``metric`` names the number in the legend (e.g. "return"); ``online`` and ``offline`` say what
+    the two numbers are where they are not the last evaluations (default: the ``metric`` after
+    fine-tuning, and after pre-training).
     """
     footnotes = _Footnotes()
     algos = summary["algos"]
@@ -189,8 +197,9 @@ def format_score_table(summary: Mapping, *, decimals: int = 1, metric: str = "sc
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     lines.append("")
     online = online or f"online {metric} (on M_j after fine-tuning)"
+    offline = offline or f"Offline {metric} (on M_i after pre-training)"
     lines.append(
-        f"Offline {metric} (on M_i after pre-training) → {online}: "
+        f"{offline} → {online}: "
         f"IQM [{summary['confidence']:.0%} CI] over seeds, stratified bootstrap with "
         f"{summary['reps']} replications."
     )

@@ -81,15 +81,25 @@ def _status_lines(sweep: Sweep) -> list[str]:
     return lines
 
 
+def _evaluated_again(row: Mapping) -> str:
+    """``offline / online (episodes)`` of a run's agents evaluated again, "—" for one it has not."""
+    scores = (row["offline_reevaluated"], row["reevaluated"])
+    if scores == (None, None):
+        return "—"
+    episodes = sorted({n for n in (row["offline_reevaluated_episodes"], row["reevaluated_episodes"]) if n})
+    cells = ["—" if score is None else f"{score:.1f}" for score in scores]
+    return f"{cells[0]} / {cells[1]} ({', '.join(map(str, episodes))})"
+
+
 def _per_run_table(rows: Sequence[dict]) -> str:
     lines = [
-        "| env | level | method | seed | offline | online | area | online again (episodes) | online curve "
-        "| process s |",
+        "| env | level | method | seed | offline | online | area | evaluated again: offline / online (episodes) "
+        "| online curve | process s |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
-        again = "—" if r["reevaluated"] is None else f"{r['reevaluated']:.1f} ({r['reevaluated_episodes']})"
+        again = _evaluated_again(r)
         curve = ", ".join(f"{v:.1f}" for v in r["curve"])
         seconds = "—" if r["process_seconds"] is None else f"{r['process_seconds']:.0f}"
         if r["pretrained_by"]:
@@ -170,10 +180,11 @@ def _score_numbers(rows: Sequence[dict], **kwargs) -> dict:
     """The score tables (final online score, area, and the final agent evaluated again where some run
     was) and the ESR rows' probabilities of improvement."""
     reevaluated = [row for row in rows if row["reevaluated"] is not None]
+    again = score_results(reevaluated, "reevaluated", offline_key="offline_reevaluated")
     return {
         "final": score_summary(score_results(rows, "online"), **kwargs),
         "area_under_curve": score_summary(score_results(rows, "area"), **kwargs),
-        "reevaluated": score_summary(score_results(reevaluated, "reevaluated"), **kwargs) if reevaluated else None,
+        "reevaluated": score_summary(again, **kwargs) if reevaluated else None,
         "probability_of_improvement": improvements(rows, **kwargs),
         "probability_of_improvement_area": improvements(rows, "area", **kwargs),
         "probability_of_improvement_reevaluated": improvements(reevaluated, "reevaluated", **kwargs),
@@ -211,23 +222,28 @@ def _remove_stale_curves(out: Path, figures: Mapping[str, dict]) -> None:
 
 
 def _reevaluated_section(data: Mapping) -> list[str]:
-    """The table of the final agents evaluated again (``recipes/evaluate_run.py``), where some run was."""
+    """The table of the agents evaluated again (``recipes/evaluate_run.py``), where some run's final one was."""
     if data["reevaluated"] is None:
         return []
     rows = data["runs"]
-    again = [row for row in rows if row["reevaluated"] is not None]
-    episodes = " or ".join(str(n) for n in sorted({row["reevaluated_episodes"] for row in again}))
-    online = f"the final online agent's score on M_j over {episodes} fresh episodes"
+    online = [row for row in rows if row["reevaluated"] is not None]
+    offline = [row for row in online if row["offline_reevaluated"] is not None]
+    episodes = " or ".join(str(n) for n in sorted({row["reevaluated_episodes"] for row in online}))
     return [
-        f"## The final online agent evaluated again on {episodes} episodes",
+        f"## The agents evaluated again on {episodes} episodes",
         "",
-        format_score_table(data["reevaluated"], online=online),
+        format_score_table(
+            data["reevaluated"],
+            offline="The pre-trained agent's score on M_i",
+            online=f"the final online agent's score on M_j, each over {episodes} fresh episodes",
+        ),
         "",
-        f"{len(again)} of the {len(rows)} finished runs were evaluated again (`recipes/evaluate_run.py RUN "
-        f"--episodes N`, episodes none of the run's evaluations used); a cell's seeds are those runs'. The final "
-        "score above rests on the run's last evaluation alone.",
+        f"{len(online)} of the {len(rows)} finished runs had their final agent evaluated again, {len(offline)} of "
+        "those their pre-trained agent too (`recipes/evaluate_run.py RUN --episodes N [--phase offline]`, on "
+        "episodes none of the run's evaluations used); a cell's seeds are those runs'. The tables above rest on "
+        "each run's last evaluations.",
         "",
-        "Probability of improvement of the ESR rows on this score:",
+        "Probability of improvement of the ESR rows on the final agent evaluated again:",
         "",
         _improvement_table(data["probability_of_improvement_reevaluated"]),
         "",

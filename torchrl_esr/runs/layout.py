@@ -14,6 +14,7 @@ A run folder (``run_dir``, or one grid point's folder of a Hydra sweep) holds::
     learning_curve.png   its evaluations, offline and online
     final_evaluation.json  written after the run, if asked: its final agent on many episodes
                          (recipes/evaluate_run.py)
+    pretrained_evaluation.json  the same of its pre-trained agent (evaluate_run.py --phase offline)
 
 A Hydra job also has ``.hydra/`` (its own copy of the config and overrides).
 """
@@ -34,6 +35,8 @@ LOG_DIR = "logs"
 SUMMARY_FILE = "summary.json"
 PLOT_FILE = "learning_curve.png"
 FINAL_EVALUATION_FILE = "final_evaluation.json"
+PRETRAINED_EVALUATION_FILE = "pretrained_evaluation.json"
+EVALUATION_FILES = {"online": FINAL_EVALUATION_FILE, "offline": PRETRAINED_EVALUATION_FILE}  # phase -> file
 HYDRA_DIR = ".hydra"
 
 
@@ -84,9 +87,9 @@ class RunLayout:
     def plot_file(self) -> Path:
         return self.path / PLOT_FILE
 
-    @property
-    def final_evaluation_file(self) -> Path:
-        return self.path / FINAL_EVALUATION_FILE
+    def evaluation_file(self, phase: str) -> Path:
+        """Where ``recipes/evaluate_run.py`` writes its evaluation of the ``phase`` agent (see EVALUATION_FILES)."""
+        return self.path / EVALUATION_FILES[phase]
 
     @property
     def hydra_dir(self) -> Path:

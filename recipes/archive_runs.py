@@ -6,8 +6,8 @@
         --only algo=esr                                # another grid's points that this one already ran
 
 The first adds each newly finished run's summary, configs and CSV metrics (no checkpoints) to
-the archive's one packed file, ``runs.tar.xz`` (runs already in it keep their files; a
-``final_evaluation.json`` written since, by ``recipes/evaluate_run.py``, joins its run), and
+the archive's one packed file, ``runs.tar.xz`` (runs already in it keep their files; an
+evaluation written since by ``recipes/evaluate_run.py`` joins its run), and
 copies the sweep's multirun.yaml, to be committed; the second unpacks them into a sweep folder,
 so the same grid command trains only the points that have not finished. ``--only`` restores
 the runs whose overrides hold all of the given ones (and not the archive's multirun.yaml): the

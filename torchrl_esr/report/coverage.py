@@ -346,8 +346,8 @@ def _reading_lines(scores: CoverageScores) -> list[str]:
 
 
 def _plot(scores: CoverageScores, labels: Mapping[str, str], png: Path) -> None:
-    """A panel per score of ``labels`` (offline, final online, online area, and the final agents evaluated
-    again where some run was): bars per level and method, interval whiskers."""
+    """A panel per score of ``labels`` (offline, final online, online area, and the agents evaluated again
+    where some run's were): bars per level and method, interval whiskers."""
     levels, methods = _levels(scores), _methods(scores)
     fig = Figure(figsize=(5.0 * len(labels), 4.0))
     axes = fig.subplots(1, len(labels))

@@ -411,8 +411,8 @@ def write_coverage(
             "fine-tuning claims off learning curves: a reading stated on the final online score is also judged on "
             "the online area"
             + (
-                "; and every reading is judged on the agents evaluated again (the pre-trained one for an offline "
-                "score, the final one for an online score)"
+                "; and every reading is judged on the agents evaluated again, the pre-trained one for an offline "
+                "score and the final one for an online score"
                 if again
                 else ""
             )

@@ -345,12 +345,20 @@ def _reading_lines(scores: CoverageScores) -> list[str]:
     return [*lines, "", *details]
 
 
+_OFFLINE_METRICS = (OFFLINE, OFFLINE_AGAIN)
+
+
 def _plot(scores: CoverageScores, labels: Mapping[str, str], png: Path) -> None:
     """A panel per score of ``labels`` (offline, final online, online area, and the agents evaluated again
-    where some run's were): bars per level and method, interval whiskers."""
+    where some run's were): bars per level and method, interval whiskers; the offline panels share their
+    y axis, and so do the online ones."""
     levels, methods = _levels(scores), _methods(scores)
-    fig = Figure(figsize=(5.0 * len(labels), 4.0))
-    axes = fig.subplots(1, len(labels))
+    fig = Figure(figsize=(4.2 * len(labels), 4.2), layout="constrained")
+    axes, first_of_phase = [], {}
+    for k, metric in enumerate(labels, start=1):
+        phase = OFFLINE if metric in _OFFLINE_METRICS else ONLINE
+        axes.append(fig.add_subplot(1, len(labels), k, sharey=first_of_phase.get(phase)))
+        first_of_phase.setdefault(phase, axes[-1])
     width = 0.8 / len(methods)
     for ax, metric in zip(axes, labels):
         for i, method in enumerate(methods):
@@ -359,14 +367,14 @@ def _plot(scores: CoverageScores, labels: Mapping[str, str], png: Path) -> None:
             means = np.array([np.nan if e is None else e.value for e in estimates])
             whiskers = np.array([[0.0, 0.0] if e is None else [e.value - e.low, e.high - e.value] for e in estimates])
             ax.bar(x, means, width, yerr=whiskers.T, capsize=3, label=method, color=f"C{i}")
-        ax.set_xticks(np.arange(len(levels)), levels)
+        ax.set_xticks(np.arange(len(levels)), [level.replace("-", "-\n") for level in levels])
         ax.set_xlim(-0.5, len(levels) - 0.5)  # a level without runs keeps its place
-        ax.set_title(labels[metric])
+        ax.set_title(labels[metric], fontsize="medium")
         ax.grid(alpha=0.3, axis="y")
     axes[0].set_ylabel(f"mean score, whiskers: {scores.confidence:.0%} CI over seeds")
-    axes[1].legend(fontsize="small")
+    axes[0].legend(fontsize="small")
     fig.suptitle(f"{scores.env}: data coverage")
-    fig.savefig(png, dpi=120, bbox_inches="tight")
+    fig.savefig(png, dpi=120)
 
 
 def write_coverage(

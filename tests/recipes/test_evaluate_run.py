@@ -78,6 +78,33 @@ def test_each_phase_is_written_into_the_run_folder_under_its_own_name(finished_r
     assert not (copy / "final_evaluation.json").exists()  # where the final agent's goes: report.py reads both
 
 
+def test_a_folder_of_runs_evaluates_each_finished_run_not_evaluated_yet_and_names_those_it_cannot(
+    finished_run, tmp_path
+):
+    run_dir, _ = finished_run
+    sweep = tmp_path / "sweep"
+    for name in ("seed=0", "seed=1", "seed=2"):
+        shutil.copytree(run_dir, sweep / name, ignore=shutil.ignore_patterns("final_evaluation.json"))
+    (sweep / "seed=1" / "final_evaluation.json").write_text('{"kept": true}')  # evaluated already
+    shutil.rmtree(sweep / "seed=2" / "checkpoints")  # finished, but its final agent is gone
+    shutil.copytree(
+        run_dir, sweep / "running", ignore=shutil.ignore_patterns("summary.json", "final_*")
+    )  # not finished
+
+    done = evaluate_cli(sweep, "--episodes", 1)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"{sweep}: 3 finished runs, 1 evaluated already, 2 to evaluate" in done.stdout
+    assert json.loads((sweep / "seed=0" / "final_evaluation.json").read_text())["episodes"] == 1
+    assert (sweep / "seed=1" / "final_evaluation.json").read_text() == '{"kept": true}'
+    assert f"skipped {sweep / 'seed=2'}: {sweep / 'seed=2'} holds no checkpoint" in done.stderr
+    assert "1 of 2 runs could not be evaluated (named above): seed=2" in done.stderr
+    assert not (sweep / "seed=2" / "final_evaluation.json").exists()
+    assert not (sweep / "running" / "final_evaluation.json").exists()
+
+    refused = evaluate_cli(sweep, "--out", tmp_path / "one.json")
+    assert refused.returncode == 2 and "--out names one file" in refused.stderr
+
+
 def test_a_folder_without_summary_is_refused(finished_run, tmp_path):
     run_dir, _ = finished_run
     unfinished = tmp_path / "unfinished"

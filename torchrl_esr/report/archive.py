@@ -49,6 +49,7 @@ __all__ = [
     "Archived",
     "PackError",
     "archive_finished_runs",
+    "finished_run_folders",
     "read_pack",
     "restore_finished_runs",
     "unpack_runs",
@@ -157,7 +158,7 @@ def unpack_runs(pack: str | os.PathLike, destination: str | os.PathLike, only: S
 
 
 # ------------------------------------------------------------------ sweeps
-def _finished_runs(root: Path) -> list[Path]:
+def finished_run_folders(root: str | os.PathLike) -> list[Path]:
     """Folders under ``root`` holding a ``summary.json`` and a ``config.yaml`` (not searched further down)."""
     found = []
     for current, dirs, files in os.walk(root):
@@ -201,7 +202,7 @@ def archive_finished_runs(sweep_dir: str | os.PathLike, archive: str | os.PathLi
     pack = archive / PACK_FILE
     runs = read_pack(pack) if pack.exists() else {}
     changed, archived = {}, Archived()
-    for run in _finished_runs(sweep_dir):
+    for run in finished_run_folders(sweep_dir):
         name = run.relative_to(sweep_dir).as_posix()
         kept = _kept_files(run)
         gained = sorted(set(kept) - set(runs.get(name, kept)))

@@ -182,12 +182,12 @@ torch.manual_seed(0)
 cells = (128, 128)
 nets = make_esr_networks(*specs_from_dims(6, 2), num_members=6, sf_cells=cells, head_cells=(128,), actor_cells=cells)
 agent, batch = ESRAgent(nets, lr=3e-4, tau=0.005, gamma=0.99, target_entropy="auto"), random_batch(256, 6, 2)
-for _ in range(3):
+for _ in range(10):  # warm-up: the allocator reaches its steady state (3 were too few on a loaded machine)
     agent.update(batch, diagnostics=False)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-for _ in range(10):
+for _ in range(30):
     agent.update(batch, diagnostics=False)
-print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 10)
+print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 30)
 """
 
 

@@ -313,11 +313,15 @@ def _score_table(scores: CoverageScores, labels: Mapping[str, str]) -> list[str]
     return lines
 
 
+def _evaluated_again(scores: CoverageScores) -> bool:
+    """Whether some run's final agent was evaluated again (``recipes/evaluate_run.py``)."""
+    return scores.data.get("reevaluated") is not None
+
+
 def _measures(scores: CoverageScores) -> dict[str, Mapping[str, str]]:
     """The :data:`MEASURES` the sweep has numbers for: the area, and the agents evaluated again where some
     run's final agent was."""
-    again = scores.data.get("reevaluated") is not None
-    return {heading: swaps for heading, swaps in MEASURES.items() if again or AGAIN not in swaps.values()}
+    return {h: swaps for h, swaps in MEASURES.items() if _evaluated_again(scores) or AGAIN not in swaps.values()}
 
 
 def _reading_lines(scores: CoverageScores) -> list[str]:
@@ -383,7 +387,7 @@ def write_coverage(
     """Write ``coverage.md`` and ``coverage.png`` under ``out``; returns the Markdown text."""
     out = Path(out)
     offline, online = tasks
-    again = len(_measures(scores)) == len(MEASURES)
+    again = _evaluated_again(scores)
     labels = {
         OFFLINE: f"offline on {offline}",
         **({OFFLINE_AGAIN: f"pre-trained agent on {offline}, evaluated again"} if again else {}),

@@ -50,15 +50,18 @@ def test_the_plain_floor_trains_the_same_shapes_as_the_project(ut, tiny):
     assert project == plain  # the same matrix products: the floor times the same work
 
 
-def test_the_compiled_plain_floor_computes_the_eager_floors_loss(load_benchmark, monkeypatch):
+def test_the_compiled_plain_floor_computes_the_eager_floors_loss(load_benchmark):
     plain_update = load_benchmark("plain_update")
-    monkeypatch.setattr(torch._inductor.config, "fallback_random", True)  # the compiled randn_like draws eager's
     batch = (torch.randn(16, 4), torch.rand(16, 2) * 2 - 1, torch.randn(16), torch.randn(16, 4), torch.ones(16))
     losses = []
-    for compile in (False, True):
-        torch.manual_seed(0)
-        floor = plain_update.PlainESRUpdate(4, 2, 2, 8, CPU, compile=compile)
-        losses.append(floor._loss(*batch))
+    # The compiled randn_like draws eager's. Inductor's own patch, not pytest's monkeypatch: pytest 9
+    # undoes a setattr on a module without that name in its __dict__ by deleting it, which hides the
+    # setting from every later compile in the worker.
+    with torch._inductor.config.patch(fallback_random=True):
+        for compile in (False, True):
+            torch.manual_seed(0)
+            floor = plain_update.PlainESRUpdate(4, 2, 2, 8, CPU, compile=compile)
+            losses.append(floor._loss(*batch))
     assert losses[1].item() == pytest.approx(losses[0].item(), rel=1e-5)
 
 

@@ -443,8 +443,8 @@ def test_successor_features_converge_to_the_closed_form_of_a_small_mdp():
 
 
 # ------------------------------------------------------------------ compile
+@torch._inductor.config.patch(fallback_random=True)  # the compiled sampling draws eager's numbers
 def test_the_update_runs_under_torch_compile_and_matches_eager():
-    torch._inductor.config.fallback_random = True
     loss = make_loss(n=2)
     batch = make_batch()
 

@@ -49,7 +49,8 @@ def test_the_agents_evaluated_again_get_their_own_table_and_column(sweep_dir, tm
 
 def test_without_a_final_evaluation_the_report_has_no_such_table(sweep_dir, tmp_path):  # noqa: F811
     text, data = write_sweep_report(scan_sweep(sweep_dir), tmp_path / "out", reps=REPS)
-    assert data["reevaluated"] is None and "evaluated again" not in text.split("## Finished runs")[0]
+    assert data["reevaluated"] is None and "evaluated again" not in text  # no table, no column of dashes
+    assert "| area | online curve | process s |" in text
     assert all(row["reevaluated"] is None for row in data["runs"])
 
 

@@ -92,21 +92,23 @@ def _evaluated_again(row: Mapping) -> str:
 
 
 def _per_run_table(rows: Sequence[dict]) -> str:
+    """One row per finished run; the column of the agents evaluated again only where a run has one."""
+    with_again = any(_evaluated_again(r) != "—" for r in rows)
+    again_header = " evaluated again: offline / online (episodes) |" if with_again else ""
     lines = [
-        "| env | level | method | seed | offline | online | area | evaluated again: offline / online (episodes) "
-        "| online curve | process s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| env | level | method | seed | offline | online | area |{again_header} online curve | process s |",
+        "|---" * (9 + with_again) + "|",
     ]
     for r in rows:
         offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
-        again = _evaluated_again(r)
+        again = f" {_evaluated_again(r)} |" if with_again else ""
         curve = ", ".join(f"{v:.1f}" for v in r["curve"])
         seconds = "—" if r["process_seconds"] is None else f"{r['process_seconds']:.0f}"
         if r["pretrained_by"]:
             seconds += " (shared pre-training)"
         lines.append(
             f"| {r['env']} | {r['level']} | {r['method']} | {r['seed']} | {offline} | {r['online']:.1f} | "
-            f"{r['area']:.1f} | {again} | {curve} | {seconds} |"
+            f"{r['area']:.1f} |{again} {curve} | {seconds} |"
         )
     return "\n".join(lines)
 

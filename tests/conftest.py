@@ -2,6 +2,7 @@
 that leaves torch.compile's settings changed fails itself, not a later test in its worker."""
 
 import os
+import warnings
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RL_WARNINGS", "False")
@@ -25,11 +26,13 @@ def _seed():
 def _compiler_settings() -> dict[str, object]:
     # getattr, not get_config_copy's values: a setting deleted (as pytest 9's monkeypatch undoes a
     # setattr on a config module) still has its value in the copy but raises on every read.
-    return {
-        f"{config.__name__}.{name}": getattr(config, name, _DELETED)
-        for config in _COMPILER_CONFIGS
-        for name in config.get_config_copy()
-    }
+    with warnings.catch_warnings():  # reading a deprecated setting warns; the tests do not use them
+        warnings.simplefilter("ignore", FutureWarning)
+        return {
+            f"{config.__name__}.{name}": getattr(config, name, _DELETED)
+            for config in _COMPILER_CONFIGS
+            for name in config.get_config_copy()
+        }
 
 
 @pytest.fixture(autouse=True)

@@ -41,6 +41,7 @@ from matplotlib.figure import Figure
 
 from torchrl_esr.report.aggregate import DEFAULT_CONFIDENCE, DEFAULT_REPS
 from torchrl_esr.report.grid import Sweep
+from torchrl_esr.report.table import markdown_table
 
 __all__ = [
     "LEVELS",
@@ -300,17 +301,13 @@ def _methods(scores: CoverageScores) -> list[str]:
 
 
 def _score_table(scores: CoverageScores, labels: Mapping[str, str]) -> list[str]:
-    lines = [
-        "| level | method | seeds | " + " | ".join(labels.values()) + " |",
-        "|---|---|---|" + "---|" * len(labels),
-    ]
+    rows = []
     for level in _levels(scores):
         for method in _methods(scores):
             estimates = [scores.mean(method, level, metric) for metric in labels]
             seeds = max((e.seeds for e in estimates if e is not None), default=0)
-            cells = ["—" if e is None else str(e) for e in estimates]
-            lines.append(f"| {level} | {method} | {seeds} | " + " | ".join(cells) + " |")
-    return lines
+            rows.append([level, method, str(seeds), *("—" if e is None else str(e) for e in estimates)])
+    return markdown_table(["level", "method", "seeds", *labels.values()], rows)
 
 
 def _evaluated_again(scores: CoverageScores) -> bool:

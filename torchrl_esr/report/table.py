@@ -31,6 +31,7 @@ __all__ = [
     "METRICS",
     "PHASES",
     "format_score_table",
+    "markdown_table",
     "metric_tables",
     "score_summary",
     "score_table",
@@ -42,6 +43,13 @@ METRICS = {"return": "return", "success": "success rate"}  # summary.json key ->
 OVERALL_ROW = "IQM over envs"
 MISSING = "—"
 _SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """The lines of a Markdown table: the header, its rule, one line per row of cells."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + [
+        "| " + " | ".join(row) + " |" for row in rows
+    ]
 
 
 def _phase_scores(algo: str, env: str, cell: Mapping, phase: str) -> np.ndarray | None:
@@ -193,9 +201,7 @@ def format_score_table(
     ]
     if len(summary["envs"]) > 1:
         rows.append([OVERALL_ROW] + [_format_cell(entry["overall"], decimals, footnotes) for entry in algos.values()])
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    lines.append("")
+    lines = [*markdown_table(header, rows), ""]
     online = online or f"online {metric} (on M_j after fine-tuning)"
     offline = offline or f"Offline {metric} (on M_i after pre-training)"
     lines.append(

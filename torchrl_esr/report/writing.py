@@ -26,7 +26,7 @@ from torchrl_esr.report.statistics import (
     run_row,
     score_results,
 )
-from torchrl_esr.report.table import format_score_table, score_summary
+from torchrl_esr.report.table import format_score_table, markdown_table, score_summary
 
 __all__ = ["write_sweep_report"]
 
@@ -93,37 +93,37 @@ def _evaluated_again(row: Mapping) -> str:
 
 def _per_run_table(rows: Sequence[dict]) -> str:
     """One row per finished run; the column of the agents evaluated again only where a run has one."""
-    with_again = any(_evaluated_again(r) != "—" for r in rows)
-    again_header = " evaluated again: offline / online (episodes) |" if with_again else ""
-    lines = [
-        f"| env | level | method | seed | offline | online | area |{again_header} online curve | process s |",
-        "|---" * (9 + with_again) + "|",
-    ]
-    for r in rows:
-        offline = "—" if r["offline"] is None else f"{r['offline']:.1f}"
-        again = f" {_evaluated_again(r)} |" if with_again else ""
-        curve = ", ".join(f"{v:.1f}" for v in r["curve"])
+    again = [_evaluated_again(r) for r in rows]
+    with_again = any(cell != "—" for cell in again)
+    header = ["env", "level", "method", "seed", "offline", "online", "area"]
+    header += ["evaluated again: offline / online (episodes)"] * with_again + ["online curve", "process s"]
+    table = []
+    for r, again_cell in zip(rows, again):
         seconds = "—" if r["process_seconds"] is None else f"{r['process_seconds']:.0f}"
         if r["pretrained_by"]:
             seconds += " (shared pre-training)"
-        lines.append(
-            f"| {r['env']} | {r['level']} | {r['method']} | {r['seed']} | {offline} | {r['online']:.1f} | "
-            f"{r['area']:.1f} |{again} {curve} | {seconds} |"
-        )
-    return "\n".join(lines)
+        cells = [r["env"], r["level"], r["method"], str(r["seed"])]
+        cells += ["—" if r["offline"] is None else f"{r['offline']:.1f}", f"{r['online']:.1f}", f"{r['area']:.1f}"]
+        cells += [again_cell] * with_again + [", ".join(f"{v:.1f}" for v in r["curve"]), seconds]
+        table.append(cells)
+    return "\n".join(markdown_table(header, table))
 
 
 def _improvement_table(improvements: Sequence[dict]) -> str:
     if not improvements:
         return "No ESR row shares a pair and level with another method."
-    lines = ["| ESR row X | other Y | pair · level | P(X > Y) [CI] | seeds X / Y |", "|---|---|---|---|---|"]
-    for item in improvements:
-        low, high = item["ci"]
-        lines.append(
-            f"| {item['x']} | {item['y']} | {item['cell']} | {item['probability']:.2f} [{low:.2f}, {high:.2f}] | "
-            f"{item['runs_x']} / {item['runs_y']} |"
-        )
-    return "\n".join(lines)
+    header = ["ESR row X", "other Y", "pair · level", "P(X > Y) [CI]", "seeds X / Y"]
+    rows = [
+        [
+            item["x"],
+            item["y"],
+            item["cell"],
+            f"{item['probability']:.2f} [{item['ci'][0]:.2f}, {item['ci'][1]:.2f}]",
+            f"{item['runs_x']} / {item['runs_y']}",
+        ]
+        for item in improvements
+    ]
+    return "\n".join(markdown_table(header, rows))
 
 
 def _finished(sweep: Sweep) -> list[RunRecord]:

@@ -58,11 +58,13 @@ def main(cfg: DictConfig) -> None:
             normalized,
             offline_dataset,
         )
+        from torchrl_esr.train.device import resolve_device
         from torchrl_esr.train.pretraining_identity import shared_pretraining
         from torchrl_esr.train.seeding import seed_everything, set_threads
         from torchrl_esr.train.summary import run_summary
 
         set_threads(run.threads)
+        device = resolve_device(settings.device)  # device=cuda without CUDA stops here, before anything is written
 
         # Create the offline dataset of M_i, normalised by its own statistics (or a pre-training's)
         dataset = run_dataset(offline_dataset(settings.dataset, pair, progress=settings.progress), config)
@@ -71,13 +73,18 @@ def main(cfg: DictConfig) -> None:
 
         # Create the environments of M_i and M_j (normalised like the data) and their evaluators
         envs = make_task_envs(
-            pair, dataset, episodes=settings.eval.episodes, seed=settings.seed, reward_shift=settings.env.reward_shift
+            pair,
+            dataset,
+            episodes=settings.eval.episodes,
+            seed=settings.seed,
+            reward_shift=settings.env.reward_shift,
+            device=device,
         )
 
         # Create the agent (loss, optimiser, target updates) and its replay buffers
-        agent = make_agent(settings.algo, settings.network, pair, compile=settings.compile)
+        agent = make_agent(settings.algo, settings.network, pair, compile=settings.compile, device=device)
         check_learner(settings, pretrains=agent.pretrains)
-        buffers = make_buffers(agent, train_data, pair, settings)
+        buffers = make_buffers(agent, train_data, pair, settings, device=device)
         pretrained = pretrained_io(agent, dataset, config)
         if settings.pretrained and not run.resuming:
             pretrained.check(Path(settings.pretrained))  # a pretrained.pt that does not fit is refused here
@@ -104,6 +111,7 @@ def main(cfg: DictConfig) -> None:
             show_progress=settings.progress,
             shared=shared_pretraining(config, run.threads),
             process_started=started,
+            device=device,
         )
         # Ctrl-C / SIGTERM / SIGUSR2 from here on: a checkpoint, the resume command, then exit (before: the
         # process ends at once, as a dataset's collection keeps no checkpoint and writes its datasets in one

@@ -12,7 +12,7 @@ defaults:
   - override hydra/job_logging: stdout
 
 seed: 0
-device: cpu            # the recipe trains on the CPU (the GPU update: benchmarks/update_throughput.py --device cuda)
+device: cpu            # cpu, cuda (cuda:N) or auto: where the learner trains (the envs stay on the CPU)
 compile: false         # torch.compile the update, both phases: pays for runs of thousands of updates (docs/speed.md)
 progress: true         # tqdm bars
 run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}   # single runs; grids use the sweep folder

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+import re
 from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
@@ -129,14 +130,24 @@ def check_counts(settings: RunConfig) -> None:
     _require(settings.threads is None or settings.threads >= 1, "threads", settings.threads, ">= 1 or null")
 
 
+DEVICE_PATTERN = re.compile(r"cpu|auto|cuda(:\d+)?")  # the devices the recipe trains on
+
+
 def check_device(settings: RunConfig) -> None:
-    """The recipe trains on the CPU: ``device`` other than ``cpu`` is refused rather than ignored."""
-    if settings.device != "cpu":
+    """``device`` names one the recipe trains on: ``cpu``, ``cuda``, ``cuda:N`` or ``auto`` (whether CUDA is
+    there is asked once torch loads: :func:`torchrl_esr.train.device.resolve_device`).
+
+    Examples:
+        >>> try:
+        ...     check_device(RunConfig(device="tpu"))
+        ... except ConfigError as error:
+        ...     print(error)
+        device=tpu: the recipe trains on the CPU or on CUDA. Fix: device=cpu, device=cuda (or cuda:N) or device=auto.
+    """
+    if not DEVICE_PATTERN.fullmatch(str(settings.device)):
         raise ConfigError(
-            f"device={settings.device}: the recipe trains on the CPU only for now; its envs, buffers and "
-            "networks are not yet placed on another device, and that path has not run on a GPU (the GPU "
-            "update is measured by python benchmarks/update_throughput.py --device cuda --compile). "
-            "Fix: device=cpu."
+            f"device={settings.device}: the recipe trains on the CPU or on CUDA. "
+            "Fix: device=cpu, device=cuda (or cuda:N) or device=auto."
         )
 
 

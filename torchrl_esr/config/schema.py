@@ -464,8 +464,9 @@ class RunConfig:
     """paper scale only: offline budgets per algorithm (``scale/paper.yaml``)"""
     seed: int = MISSING
     """the run seed (networks, sampling, collection of online data)"""
-    device: str = MISSING
-    """torch device of networks and buffers: ``cpu`` (another is refused: the recipe's GPU path is not built)"""
+    device: str = setting(MISSING, resumable=True)
+    """where the learner trains: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (CUDA if there, else CPU); the
+    envs stay on the CPU; a run resumes on another device"""
     threads: int | None = setting(None, phase=Phase.run, resumable=True)
     """intra-op threads; ``null``: the launcher's CPUs per task, else PyTorch's default"""
     compile: bool = MISSING

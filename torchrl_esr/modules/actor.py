@@ -70,7 +70,8 @@ class TanhNormalDeterministicAction(nn.Module):
     def __init__(self, low: torch.Tensor | float = -1.0, high: torch.Tensor | float = 1.0):
         super().__init__()
         low, high = torch.as_tensor(low), torch.as_tensor(high)
-        self.transforms = TanhNormal(torch.zeros(low.shape), torch.ones(low.shape), low=low, high=high).transforms
+        loc, scale = torch.zeros(low.shape, device=low.device), torch.ones(low.shape, device=low.device)
+        self.transforms = TanhNormal(loc, scale, low=low, high=high).transforms
 
     def forward(self, loc: torch.Tensor) -> torch.Tensor:
         for transform in self.transforms:

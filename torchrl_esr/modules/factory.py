@@ -36,10 +36,12 @@ class ESRNetworks:
         return "all" if self.ensemble == "all_pairs" else "own"
 
 
-def specs_from_dims(observation_dim: int, action_dim: int) -> tuple[Composite, Bounded]:
-    """Observation and action specs for data without an env (actions in [-1, 1])."""
-    observation_spec = Composite(observation=Bounded(-torch.inf, torch.inf, (observation_dim,)))
-    return observation_spec, Bounded(-1.0, 1.0, (action_dim,))
+def specs_from_dims(
+    observation_dim: int, action_dim: int, *, device: torch.device | str = "cpu"
+) -> tuple[Composite, Bounded]:
+    """Observation and action specs on ``device`` for data without an env (actions in [-1, 1])."""
+    observation_spec = Composite(observation=Bounded(-torch.inf, torch.inf, (observation_dim,), device=device))
+    return observation_spec, Bounded(-1.0, 1.0, (action_dim,), device=device)
 
 
 def make_esr_networks(
@@ -82,8 +84,9 @@ def make_esr_networks(
         observation_key: the observation entry the networks read.
         activation: the hidden activation class of every network (e.g. ``nn.Tanh``; default
             :class:`FloatMaskReLU`, a ReLU whose compiled backward is faster).
-        device: where the networks (and the actor's action bounds) live; ``None``: the default device.
-            They are initialised on the CPU and moved, so a seed gives the same weights on any device.
+        device: where the networks (and the actor's action bounds) live; ``None``: torch's default device.
+            They are initialised on the CPU (whatever the default device) and moved, so a seed gives the
+            same weights on any device.
         with_actor: build the actor (``False``: ``ESRNetworks.actor`` is ``None``).
     """
     if ensemble not in ENSEMBLE_KINDS:
@@ -104,24 +107,25 @@ def make_esr_networks(
     num_psi = num_heads if ensemble in ("full", "all_pairs") else 1
     basic_feature = BasicFeature(feature)
     feature_dim = basic_feature.dim(observation_dim, action_dim)
-    if device is not None:
-        action_spec = action_spec.to(device)  # the actor's action bounds
+    device = torch.get_default_device() if device is None else torch.device(device)
+    action_spec = action_spec.to(device)  # the actor's action bounds
     actor = None
-    if with_actor:  # built first: a seed gives the same weights with and without the options above
-        actor = make_actor(
-            observation_dim, action_spec, actor_cells, observation_key=observation_key, activation=activation
-        ).to(device)
-    successor_features = SuccessorFeatureEnsemble(
-        num_psi,
-        observation_dim,
-        action_dim,
-        feature_dim,
-        sf_cells,
-        in_keys=(observation_key, "action"),
-        layer_norm=sf_layer_norm,
-        activation=activation,
-    )
-    qvalue = QHeadEnsemble(num_heads, feature_dim, head, head_cells, activation=activation)
+    with torch.device("cpu"):  # initialised on the CPU, then moved
+        if with_actor:  # built first: a seed gives the same weights with and without the options above
+            actor = make_actor(
+                observation_dim, action_spec, actor_cells, observation_key=observation_key, activation=activation
+            ).to(device)
+        successor_features = SuccessorFeatureEnsemble(
+            num_psi,
+            observation_dim,
+            action_dim,
+            feature_dim,
+            sf_cells,
+            in_keys=(observation_key, "action"),
+            layer_norm=sf_layer_norm,
+            activation=activation,
+        )
+        qvalue = QHeadEnsemble(num_heads, feature_dim, head, head_cells, activation=activation)
     return ESRNetworks(
         actor=actor,
         successor_features=successor_features.to(device),

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import warnings
 
-import torch
 from tensordict.utils import NestedKey
 from torch import Tensor
 
@@ -23,7 +22,7 @@ def esr_diagnostics(
         "alpha": alpha,
         "entropy": -log_prob_pi.detach().mean(),
         "q_mean": q.mean(),
-        "q_std": q.std(0).mean() if q.shape[0] > 1 else torch.zeros(()),  # over the heads
+        "q_std": q.std(0).mean() if q.shape[0] > 1 else q.new_zeros(()),  # over the heads
         "q_target_mean": target_q.mean(),
         "sr_error": sr_error,
     }

@@ -42,7 +42,7 @@ class OptimisticESRLoss(ESRLoss):
     def start_optimism(self) -> None:
         """The switch: the actor turns optimistic, with the schedule at ``t = 0``."""
         if not hasattr(self, "optimism_step"):
-            self.register_buffer("optimism_step", torch.zeros((), dtype=torch.long))
+            self.register_buffer("optimism_step", torch.zeros((), dtype=torch.long, device=self.log_alpha.device))
         self.optimistic = True
 
     def advance(self) -> None:
@@ -53,7 +53,7 @@ class OptimisticESRLoss(ESRLoss):
     def optimism_coef(self) -> Tensor:
         """``beta_t`` (``docs/method.md`` section 2.9)."""
         if self.optimism_updates is None:
-            return torch.full((), float(self.optimism_beta))
+            return torch.full((), float(self.optimism_beta), device=self.log_alpha.device)
         return self.optimism_beta * (1 - self.optimism_step / self.optimism_updates).clamp(min=0)
 
     def _heads_bound(self, q_heads: Tensor) -> Tensor:

@@ -29,7 +29,7 @@ class Temperature:
             raise ValueError(f"max_alpha ({max_alpha}) must be >= min_alpha ({min_alpha}).")
         self.fixed_alpha = fixed_alpha
         self.alpha_init = alpha_init
-        log_alpha = torch.tensor(math.log(alpha_init))
+        log_alpha = torch.tensor(math.log(alpha_init), device=next(self.parameters()).device)  # the networks'
         if fixed_alpha:
             self.register_buffer("log_alpha", log_alpha)
         else:

@@ -125,8 +125,9 @@ class Off2OnLoss(TDValueEstimatorMixin, LossModule):
             if isinstance(spec, Composite):
                 spec = spec[self.tensor_keys.action]
             target_entropy = -target_entropy_scale * float(spec.shape[-1])
-        self.register_buffer("target_entropy", torch.tensor(float(target_entropy)))
-        log_alpha = torch.tensor(math.log(alpha_init))
+        device = next(self.parameters()).device  # the networks'
+        self.register_buffer("target_entropy", torch.tensor(float(target_entropy), device=device))
+        log_alpha = torch.tensor(math.log(alpha_init), device=device)
         if fixed_alpha:
             self.register_buffer("log_alpha", log_alpha)
         else:

@@ -90,7 +90,7 @@ class PROTOLoss(SACLoss):
             raise ValueError("PROTOLoss is SAC v2 (twin Q, no value network); drop value_network.")
         kwargs.pop("value_network", None)
         super().__init__(actor_network, qvalue_network, delay_actor=True, **kwargs)
-        self.register_buffer("tau_on", torch.tensor(float(tau_on)))
+        self.register_buffer("tau_on", torch.tensor(float(tau_on), device=self.alpha_init.device))
 
     @property
     def out_keys(self):

@@ -94,5 +94,5 @@ class CalQLEnsembleLoss(REDQLoss):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """REDQLoss's output plus ``loss_cql``."""
         out = super().forward(tensordict)
-        out.set("loss_cql", self.cql_loss(tensordict) if self.conservative else torch.zeros(()))
+        out.set("loss_cql", self.cql_loss(tensordict) if self.conservative else out["loss_qvalue"].new_zeros(()))
         return out

@@ -14,6 +14,11 @@ buffers' ``dumps`` with ``prefetch.pkl``), hence the two adapters here:
 - :class:`ReplayBufferAdapter`: a replay buffer's filled rows (the first ``len(buffer)`` rows,
   where every torchrl writer starts, not its capacity), its writer's and sampler's
   ``state_dict`` and its own RNG state if it has one.
+
+Every file holds CPU tensors, whatever device the run trained on, and is read onto the CPU
+(``map_location="cpu"``) and copied into the objects where they live, so a run started on a GPU
+resumes on a CPU and the other way round; the global RNGs' state (:class:`PortableRNGState`)
+restores a GPU's generators only where there is one.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from torchrl.checkpoint import Checkpoint, CheckpointAdapter, CheckpointError, G
 
 from torchrl_esr.files import SealError, seal, verify
 
-__all__ = ["components", "problem", "read_metadata", "write_sealed"]
+__all__ = ["PortableRNGState", "components", "problem", "read_metadata", "write_sealed"]
 
 _MANIFEST = "manifest.json"
 _STATE_FILE = "state.pt"
@@ -57,8 +62,21 @@ def components(
     for name, state in (states or {}).items():
         checkpoint.register(name, state, adapter=by_state_dict)
     if rng:
-        checkpoint.register("rng", GlobalRNGState(), adapter=by_state_dict)
+        checkpoint.register("rng", PortableRNGState(), adapter=by_state_dict)
     return checkpoint
+
+
+class PortableRNGState(GlobalRNGState):
+    """torchrl's ``GlobalRNGState``, whose CUDA generators' state is restored where CUDA is there and
+    skipped where it is not (a run resumed on a CPU from a GPU's checkpoint; its CPU, NumPy and Python
+    generators are restored as ever)."""
+
+    def load_state_dict(self, state_dict: Mapping[str, Any]) -> None:
+        import torch.cuda
+
+        if "torch_cuda" in state_dict and not torch.cuda.is_available():
+            state_dict = {key: value for key, value in state_dict.items() if key != "torch_cuda"}
+        super().load_state_dict(state_dict)
 
 
 def write_sealed(checkpoint: Checkpoint, path: Path, *, metadata: Mapping[str, Any]) -> Path:
@@ -168,10 +186,28 @@ class ReplayBufferAdapter(CheckpointAdapter):
             component.set_rng(generator)
 
 
+def _on_cpu(value: Any) -> Any:
+    """``value`` with every tensor in it on the CPU; ``value`` itself where they all are already."""
+    if isinstance(value, torch.Tensor):
+        return value.cpu()
+    if isinstance(value, Mapping):
+        moved = {key: _on_cpu(item) for key, item in value.items()}
+        if all(moved[key] is item for key, item in value.items()):
+            return value
+        copy = type(value)(moved)
+        copy.__dict__.update(getattr(value, "__dict__", {}))  # a state dict's _metadata
+        return copy
+    if type(value) in (list, tuple):
+        moved = [_on_cpu(item) for item in value]
+        return value if all(a is b for a, b in zip(moved, value)) else type(value)(moved)
+    return value
+
+
 def _save_plain(value: Any, folder: Path) -> None:
-    """``torch.save`` ``value`` to ``folder/state.pt``; raises unless it reads back with ``weights_only``."""
+    """``torch.save`` ``value``, its tensors on the CPU, to ``folder/state.pt``; raises unless it reads back
+    with ``weights_only``."""
     folder.mkdir(parents=True, exist_ok=True)
-    torch.save(value, folder / _STATE_FILE)
+    torch.save(_on_cpu(value), folder / _STATE_FILE)
     _load_plain(folder / _STATE_FILE, mmap=True)  # mmap: only the structure is read
 
 

@@ -67,9 +67,11 @@ def adam(parameters: list[nn.Parameter], lr: float) -> torch.optim.Adam:
 
     The fused step reads no step count on the host (single-tensor Adam makes a host sync per parameter)
     and is one call instead of a dozen per parameter; its numbers agree with the single-tensor Adam to
-    rounding (tests/train/test_agent_update.py).
+    rounding (tests/train/test_agent_update.py). On CUDA it is also ``capturable`` (its state on the
+    device, safe inside a CUDA graph: ``docs/speed.md``, "Devices"); a CPU Adam cannot be.
     """
-    return torch.optim.Adam(parameters, lr=lr, fused=bool(parameters))
+    capturable = bool(parameters) and parameters[0].is_cuda
+    return torch.optim.Adam(parameters, lr=lr, fused=bool(parameters), capturable=capturable)
 
 
 class PolyakTargets(TargetNetUpdater):
@@ -296,7 +298,7 @@ class ESRAgent(LossAgent):
 
     def _sequential_step(self, batch: TensorDictBase) -> TensorDictBase:
         loss = self.loss
-        loss_sr, sr_error = torch.zeros(()), torch.zeros(())
+        loss_sr = sr_error = torch.zeros((), device=loss.log_alpha.device)
         if not loss.sr_frozen:
             loss_sr, sr_meta = loss.sr_loss(batch)
             self._descend(loss_sr)
@@ -417,7 +419,13 @@ class ESRPEXAgent(ESRAgent):
 
 
 def build_esr_agent(
-    algo: ESRConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool
+    algo: ESRConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device | str = "cpu",
 ) -> ESRAgent:
     """The ESR-O2O learner of ``algo`` (``algo/esr*.yaml``) with ``network``'s widths.
 
@@ -427,13 +435,14 @@ def build_esr_agent(
     (the paper's, after RLPD), ``auto`` TorchRL's ``-|A|``. The exploration options of
     ``docs/method.md`` section 2.9 (``reset_alpha``, ``reinit_actor``, ``reinit_qvalue``,
     ``optimism_beta``, ``optimism_updates``) are off in ``algo/esr.yaml`` and on in the variants
-    that set them.
+    that set them. The networks are built on ``device`` (initialised on the CPU: a seed gives the same
+    weights anywhere), and the loss and optimiser with them.
     """
     head_cells = network.head_cells
     if algo.head_layers is not None:
         head_cells = [head_cells[0]] * algo.head_layers
     networks = make_esr_networks(
-        *specs_from_dims(obs_dim, action_dim),
+        *specs_from_dims(obs_dim, action_dim, device=device),
         num_members=algo.num_members,
         ensemble=algo.ensemble.value,
         head=algo.head.value,
@@ -442,6 +451,7 @@ def build_esr_agent(
         head_cells=head_cells,
         actor_cells=network.actor_cells,
         sf_layer_norm=algo.sf_layer_norm,
+        device=device,
     )
     auto_half = algo.target_entropy == "auto_half"
     agent_class, variant = esr_agent_class(algo)

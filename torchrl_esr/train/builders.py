@@ -10,6 +10,7 @@ import dataclasses
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+import torch
 from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
@@ -25,6 +26,7 @@ from torchrl_esr.data.project import read_offline_dataset
 from torchrl_esr.envs import TaskPair, env_dims, make_env
 from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.device import HOST, building_on
 from torchrl_esr.train.evaluate import BatchedEvaluator, FreshEnvEvaluator
 from torchrl_esr.train.pipeline import Buffers, TaskEnvs
 from torchrl_esr.train.registry import agent_builder
@@ -53,12 +55,13 @@ def normalized(dataset: OfflineDataset, reward_shift: float = 0.0) -> OfflineDat
 
 # ---------------------------------------------------------------------------- envs
 def env_factory(
-    pair: TaskPair, task: str, dataset: OfflineDataset, *, reward_shift: float = 0.0, device: str = "cpu"
+    pair: TaskPair, task: str, dataset: OfflineDataset, *, reward_shift: float = 0.0
 ) -> Callable[[int], EnvBase]:
-    """``seed -> env`` of ``task`` whose observations are normalised like the dataset's."""
+    """``seed -> env`` of ``task`` whose observations are normalised like the dataset's; on the CPU, where
+    its simulator is, whatever the learner's device (``torchrl_esr/train/device.py``)."""
 
     def make(seed: int) -> EnvBase:
-        env = make_env(pair.family, task, seed=seed, device=device)  # a TransformedEnv: extend it
+        env = make_env(pair.family, task, seed=seed, device=HOST)  # a TransformedEnv: extend it
         env.append_transform(
             ObservationNorm(loc=dataset.obs_mean, scale=dataset.obs_std, in_keys=["observation"], standard_normal=True)
         )
@@ -71,7 +74,13 @@ def env_factory(
 
 
 def evaluator(
-    make_eval_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int, reseedable: bool = True
+    make_eval_env: Callable[[int], EnvBase],
+    *,
+    episodes: int,
+    max_steps: int,
+    seed: int,
+    reseedable: bool = True,
+    device: torch.device = HOST,
 ) -> BatchedEvaluator | FreshEnvEvaluator:
     """``(agent, step) -> metrics`` on the episodes of a fresh eval env seeded ``seed + step``.
 
@@ -81,32 +90,40 @@ def evaluator(
     once (:class:`~torchrl_esr.train.evaluate.BatchedEvaluator`); otherwise (Meta-World, whose
     task is drawn at construction) a fresh env runs them one after the other
     (:class:`~torchrl_esr.train.evaluate.FreshEnvEvaluator`). Either gives each episode's return too
-    (``per_episode(agent, step)``).
+    (``per_episode(agent, step)``). The agent's policy acts on ``device``, the envs on the CPU.
     """
     kind = BatchedEvaluator if reseedable else FreshEnvEvaluator
-    return kind(make_eval_env, episodes=episodes, max_steps=max_steps, seed=seed)
+    return kind(make_eval_env, episodes=episodes, max_steps=max_steps, seed=seed, device=device)
 
 
 def task_evaluator(
-    pair: TaskPair, task: str, dataset: OfflineDataset, *, episodes: int, seed: int, device: str = "cpu"
+    pair: TaskPair, task: str, dataset: OfflineDataset, *, episodes: int, seed: int, device: torch.device = HOST
 ) -> BatchedEvaluator | FreshEnvEvaluator:
     """The :func:`evaluator` of ``pair``'s ``task`` (observations normalised like the dataset, rewards
-    as the task gives them), seeded ``seed + step``."""
+    as the task gives them), seeded ``seed + step``, the policy acting on ``device``."""
     return evaluator(
-        env_factory(pair, task, dataset, device=device),
+        env_factory(pair, task, dataset),
         episodes=episodes,
         max_steps=pair.episode_length,
         seed=seed,
         reseedable=pair.family != "metaworld",  # Meta-World draws its task when an env is built
+        device=device,
     )
 
 
 def make_task_envs(
-    pair: TaskPair, dataset: OfflineDataset, *, episodes: int, seed: int, reward_shift: float, device: str = "cpu"
+    pair: TaskPair,
+    dataset: OfflineDataset,
+    *,
+    episodes: int,
+    seed: int,
+    reward_shift: float,
+    device: torch.device = HOST,
 ) -> TaskEnvs:
-    """Collection and evaluation envs of ``pair``; evaluations are seeded apart from the run seed."""
+    """Collection and evaluation envs of ``pair`` (on the CPU; the evaluated policy on ``device``);
+    evaluations are seeded apart from the run seed."""
     return TaskEnvs(
-        make_online_env=env_factory(pair, pair.online_task, dataset, reward_shift=reward_shift, device=device),
+        make_online_env=env_factory(pair, pair.online_task, dataset, reward_shift=reward_shift),
         evaluate_offline=task_evaluator(
             pair, pair.offline_task, dataset, episodes=episodes, seed=seed + 10_000, device=device
         ),
@@ -117,20 +134,26 @@ def make_task_envs(
 
 
 # ---------------------------------------------------------------------------- agents
-def make_agent(algo: AlgoConfig, network: NetworkConfig, pair: TaskPair, *, compile: bool = False) -> Agent:
-    """Build the learner ``algo.agent`` (``null``: ``algo.name``) with sizes from the pair's env specs.
+def make_agent(
+    algo: AlgoConfig, network: NetworkConfig, pair: TaskPair, *, compile: bool = False, device: torch.device = HOST
+) -> Agent:
+    """Build the learner ``algo.agent`` (``null``: ``algo.name``) with sizes from the pair's env specs, on
+    ``device`` (networks, losses, targets; the optimiser's state follows its parameters).
 
-    Variants of one method (the ESR ablations) share its ``agent`` and differ in settings.
+    Variants of one method (the ESR ablations) share its ``agent`` and differ in settings. The builder runs
+    under ``torch.device(device)`` (:func:`~torchrl_esr.train.device.building_on`).
     """
     builder = agent_builder(algo.agent or algo.name)
     obs_dim, action_dim = env_dims(pair.family)
-    return builder(algo, network, obs_dim, action_dim, compile=compile)
+    with building_on(device):
+        return builder(algo, network, obs_dim, action_dim, compile=compile, device=device)
 
 
 def make_buffers(
-    agent: Agent, train_data: OfflineDataset, pair: TaskPair, settings: RunConfig, *, device: str = "cpu"
+    agent: Agent, train_data: OfflineDataset, pair: TaskPair, settings: RunConfig, *, device: torch.device = HOST
 ) -> Buffers:
-    """The offline, online and fine-tuning buffers of ``agent``.
+    """The offline, online and fine-tuning buffers of ``agent``, their storage on ``device`` (the
+    offline dataset in device memory, online transitions written there, batches sampled there).
 
     The fine-tuning buffer follows ``finetune.data`` (see :func:`resolve_finetune_data`);
     an agent whose batches need more than stored transitions (Cal-QL's Monte-Carlo

@@ -22,6 +22,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_esr.envs.dmc_wrapper import PhysicsDMEnvWrapper
 from torchrl_esr.modules import deterministic_policy
+from torchrl_esr.train.device import HOST, on_device
 from torchrl_esr.train.rollout import EnvStepper, check_lean
 
 __all__ = ["BatchedEvaluator", "Episodes", "FreshEnvEvaluator", "evaluate", "evaluate_episodes"]
@@ -98,9 +99,12 @@ def evaluate(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_step
 
 
 @torch.no_grad()
-def evaluate_episodes(env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_steps: int) -> Episodes:
-    """The episodes of :func:`evaluate`, each one's return (and success) kept."""
-    policy = deterministic_policy(policy)  # the same actions, without building distributions
+def evaluate_episodes(
+    env: EnvBase, policy: TensorDictModuleBase, episodes: int, max_steps: int, *, device: torch.device = HOST
+) -> Episodes:
+    """The episodes of :func:`evaluate`, each one's return (and success) kept; ``policy`` on ``device``
+    (the env on the CPU: :func:`~torchrl_esr.train.device.on_device`)."""
+    policy = on_device(deterministic_policy(policy), device)  # the same actions, without building distributions
     returns, successes = [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
@@ -111,10 +115,20 @@ def evaluate_episodes(env: EnvBase, policy: TensorDictModuleBase, episodes: int,
 
 
 class _SeededEvaluator:
-    """``(agent, step) -> metrics`` on the episodes of seed ``seed + step``; a subclass runs them (``per_episode``)."""
+    """``(agent, step) -> metrics`` on the episodes of seed ``seed + step``; a subclass runs them (``per_episode``).
+    The agent's policy acts on ``device``, the envs on the CPU."""
 
-    def __init__(self, make_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
+    def __init__(
+        self,
+        make_env: Callable[[int], EnvBase],
+        *,
+        episodes: int,
+        max_steps: int,
+        seed: int,
+        device: torch.device = HOST,
+    ):
         self.make_env, self.episodes, self.max_steps, self.seed = make_env, episodes, max_steps, seed
+        self.device = device
 
     def __call__(self, agent, step: int) -> dict[str, float]:
         """The metrics of ``agent.policy`` on the episodes of seed ``seed + step``."""
@@ -148,10 +162,19 @@ class BatchedEvaluator(_SeededEvaluator):
         episodes: episodes per evaluation.
         max_steps: the most steps of an episode.
         seed: evaluations are seeded ``seed + step``.
+        device: where the agent's policy acts (the envs are on the CPU).
     """
 
-    def __init__(self, make_env: Callable[[int], EnvBase], *, episodes: int, max_steps: int, seed: int):
-        super().__init__(make_env, episodes=episodes, max_steps=max_steps, seed=seed)
+    def __init__(
+        self,
+        make_env: Callable[[int], EnvBase],
+        *,
+        episodes: int,
+        max_steps: int,
+        seed: int,
+        device: torch.device = HOST,
+    ):
+        super().__init__(make_env, episodes=episodes, max_steps=max_steps, seed=seed, device=device)
         self.envs: list[TransformedEnv] = []
 
     @torch.no_grad()
@@ -161,7 +184,7 @@ class BatchedEvaluator(_SeededEvaluator):
             self.envs = [self.make_env(self.seed + step) for _ in range(self.episodes)]
             for env in self.envs:
                 check_lean(env)
-        policy = deterministic_policy(agent.policy)
+        policy = on_device(deterministic_policy(agent.policy), self.device)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             return _episodes(self.envs, self._starts(self.seed + step), policy, self.max_steps)
 
@@ -194,12 +217,13 @@ class FreshEnvEvaluator(_SeededEvaluator):
         episodes: episodes per evaluation.
         max_steps: the most steps of an episode.
         seed: evaluations are seeded ``seed + step``.
+        device: where the agent's policy acts (the env is on the CPU).
     """
 
     def per_episode(self, agent, step: int) -> Episodes:
         """Each episode's return (and success) of ``agent.policy`` on the episodes of seed ``seed + step``."""
         env = self.make_env(self.seed + step)
         try:
-            return evaluate_episodes(env, agent.policy, self.episodes, self.max_steps)
+            return evaluate_episodes(env, agent.policy, self.episodes, self.max_steps, device=self.device)
         finally:
             env.close()

@@ -16,12 +16,14 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
+import torch
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import Logger
 from tqdm.auto import tqdm
 
 from torchrl_esr.config.schema import FinetuneConfig, PretrainConfig
 from torchrl_esr.train.agent import Agent, as_metrics
+from torchrl_esr.train.device import HOST, on_device, to_device
 from torchrl_esr.train.rollout import LeanCollector
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
 
@@ -135,6 +137,7 @@ def finetune(
     logger: Logger | None = None,
     show_progress: bool = True,
     stop: StopRequest = NEVER_STOP,
+    device: torch.device = HOST,
 ) -> None:
     """Online fine-tuning (Algorithm 2): collect with ``agent.policy``, store, update.
 
@@ -156,6 +159,8 @@ def finetune(
             and no update is made before they are in (WSRL's warm-up; whole collector batches); the
             update-to-data ratio counts the frames after them.
         evaluate: ``(agent, frames) -> metrics``.
+        device: the learner's (its policies act there, its buffer lives there; the env is on the CPU,
+            ``torchrl_esr/train/device.py``).
     """
     frames, frames_per_batch, utd_ratio = settings.frames, settings.frames_per_batch, settings.utd_ratio
     batch_size, eval_every = settings.batch_size, settings.eval_every
@@ -168,14 +173,15 @@ def finetune(
     pending_updates, metrics = 0.0, {}
     while progress.online_frames < frames:
         index = progress.online_frames // segment
-        collector = LeanCollector(make_env(index), agent.policy, frames_per_batch)
+        collector = LeanCollector(make_env(index), on_device(agent.policy, device), frames_per_batch)
         batches = -(-min(segment, frames - progress.online_frames) // frames_per_batch)  # whole batches
         for _ in range(batches):
             warming = progress.online_frames < warmup_frames
             transitions = collector.next_batch(
-                random=progress.online_frames < random_frames, policy=agent.warmup_policy if warming else None
+                random=progress.online_frames < random_frames,
+                policy=on_device(agent.warmup_policy, device) if warming else None,
             )
-            buffer.extend(transitions)
+            buffer.extend(to_device(transitions, device))  # the batch's one crossing; logged below from the host
             progress.online_frames += transitions.numel()
             _log_episodes(logger, transitions, progress.online_frames)
             if not warming:

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import Logger
 
@@ -29,6 +30,7 @@ from torchrl_esr.runs.layout import RunLayout
 from torchrl_esr.runs.shared_pretraining import SharedPretraining
 from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.allocator import keep_freed_memory
+from torchrl_esr.train.device import HOST, building_on
 from torchrl_esr.train.loop import Evaluate, Progress, finetune, pretrain
 from torchrl_esr.train.seeding import seed_everything
 from torchrl_esr.train.stop import NEVER_STOP, StopRequest
@@ -97,6 +99,7 @@ class OfflineToOnline:
             construction); ``Progress.process_seconds`` adds this process's time since then to the
             time of the processes before a resume. Work lost after a killed process's last
             checkpoint is not counted: the total is what the run's results cost.
+        device: the agent's and the buffers' device (the envs are on the CPU: ``torchrl_esr/train/device.py``).
     """
 
     agent: Agent
@@ -115,6 +118,7 @@ class OfflineToOnline:
     shared: SharedPretraining | None = None
     process_started: float = field(default_factory=time.perf_counter)
     warmup_frames: int = 0
+    device: torch.device = HOST
     _earlier_seconds: float = field(default=0.0, init=False, repr=False)
 
     @property
@@ -207,11 +211,13 @@ class OfflineToOnline:
             logger=self.logger,
             show_progress=self.show_progress,
             stop=stop,
+            device=self.device,
         )
 
     def _enter_online(self, progress: Progress, *, restored: bool) -> None:
         """The switch: fine-tuning optimisers (psi frozen for ESR); a live switch also reseeds."""
-        self.agent.start_finetuning()
+        with building_on(self.device):  # a method that builds a loss at the switch (PEX, PROTO, Off2On)
+            self.agent.start_finetuning()
         if not restored:
             progress.phase = "online"
             seed_everything(self.seed + FINETUNE_SEED_OFFSET)

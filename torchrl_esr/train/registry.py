@@ -1,6 +1,7 @@
 """The table of learners: which builder makes each ``algo.agent`` name.
 
-A builder is ``(algo, network, obs_dim, action_dim, *, compile) -> Agent``, ``algo`` the method's
+A builder is ``(algo, network, obs_dim, action_dim, *, compile, device) -> Agent`` (the agent built on
+``device``: :mod:`torchrl_esr.train.device`), ``algo`` the method's
 :class:`~torchrl_esr.config.schema.AlgoConfig` subclass and ``network`` the
 :class:`~torchrl_esr.config.schema.NetworkConfig`. The table is
 written out here, not filled by import side effects, so nothing imports back into the

@@ -2,19 +2,23 @@
 
 Widths: actors use ``network.actor_cells``; critics, value functions and the Off2On
 density-ratio network use ``network.critic_cells`` (each scale sets it to the width of one
-ESR successor-feature member, so a baseline critic is as wide as one psi_k).
+ESR successor-feature member, so a baseline critic is as wide as one psi_k). Each is built on
+``device``, initialised on the CPU (:func:`~torchrl_esr.train.device.built_on`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperator
 
+from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.modules.activations import FloatMaskReLU
+from torchrl_esr.train.device import built_on
 
 
 def _mlp(in_features: int, cells: Sequence[int], *, layer_norm: bool = False, out_features: int = 1) -> MLP:
@@ -25,52 +29,83 @@ def _mlp(in_features: int, cells: Sequence[int], *, layer_norm: bool = False, ou
     )
 
 
+def action_spec_on(action_dim: int, device: torch.device) -> Bounded:
+    """The ``[-1, 1]`` action spec on ``device`` (an actor's bounds live with it)."""
+    return specs_from_dims(1, action_dim, device=device)[1]
+
+
+def make_sac_actor(obs_dim: int, action_dim: int, cells: Sequence[int], device: torch.device) -> nn.Module:
+    """The tanh-normal actor (:func:`~torchrl_esr.modules.make_actor`) on ``device``."""
+    action_spec = action_spec_on(action_dim, device)
+    return built_on(device, lambda: make_actor(obs_dim, action_spec, cells))
+
+
 def make_critics(
     obs_dim: int,
     action_dim: int,
     cells: Sequence[int],
     num: int,
     *,
+    device: torch.device,
     layer_norm: bool = False,
     out_key: str = "state_action_value",
 ) -> list[ValueOperator]:
-    """``num`` independently initialised Q(s, a) ValueOperators over concat(observation, action).
+    """``num`` independently initialised Q(s, a) ValueOperators over concat(observation, action) on ``device``.
 
     ``layer_norm``: LayerNorm after every hidden Linear (RLPD's critics).
     """
     return [
-        ValueOperator(
-            _mlp(obs_dim + action_dim, cells, layer_norm=layer_norm),
-            in_keys=["observation", "action"],
-            out_keys=[out_key],
+        built_on(
+            device,
+            lambda: ValueOperator(
+                _mlp(obs_dim + action_dim, cells, layer_norm=layer_norm),
+                in_keys=["observation", "action"],
+                out_keys=[out_key],
+            ),
         )
         for _ in range(num)
     ]
 
 
-def make_value(obs_dim: int, cells: Sequence[int]) -> ValueOperator:
-    """V(s) writing ``state_value`` (IQL's value network)."""
-    return ValueOperator(_mlp(obs_dim, cells), in_keys=["observation"])
+def make_value(obs_dim: int, cells: Sequence[int], *, device: torch.device) -> ValueOperator:
+    """V(s) writing ``state_value`` (IQL's value network) on ``device``."""
+    return built_on(device, lambda: ValueOperator(_mlp(obs_dim, cells), in_keys=["observation"]))
 
 
-def make_density_ratio(obs_dim: int, action_dim: int, cells: Sequence[int]) -> TensorDictSequential:
-    """w(s, a) = softplus(MLP(s, a)) > 0 writing ``density_ratio`` (Off2On's balanced replay)."""
-    return TensorDictSequential(
-        ValueOperator(_mlp(obs_dim + action_dim, cells), in_keys=["observation", "action"], out_keys=["density_logit"]),
-        TensorDictModule(nn.Softplus(), in_keys=["density_logit"], out_keys=["density_ratio"]),
+def make_density_ratio(
+    obs_dim: int, action_dim: int, cells: Sequence[int], *, device: torch.device
+) -> TensorDictSequential:
+    """w(s, a) = softplus(MLP(s, a)) > 0 writing ``density_ratio`` (Off2On's balanced replay) on ``device``."""
+    return built_on(
+        device,
+        lambda: TensorDictSequential(
+            ValueOperator(
+                _mlp(obs_dim + action_dim, cells), in_keys=["observation", "action"], out_keys=["density_logit"]
+            ),
+            TensorDictModule(nn.Softplus(), in_keys=["density_logit"], out_keys=["density_ratio"]),
+        ),
     )
 
 
 def make_deterministic_actor(obs_dim: int, action_spec: Bounded, cells: Sequence[int]) -> TensorDictSequential:
-    """a = tanh(MLP(s)) squashed into the bounds of ``action_spec`` (TD3+BC's actor)."""
+    """a = tanh(MLP(s)) squashed into the bounds of ``action_spec`` (TD3+BC's actor), on the spec's device."""
     action_dim = action_spec.shape[-1]
-    return TensorDictSequential(
-        TensorDictModule(_mlp(obs_dim, cells, out_features=action_dim), in_keys=["observation"], out_keys=["param"]),
-        TanhModule(in_keys=["param"], out_keys=["action"], spec=action_spec),
+    return built_on(
+        action_spec.device,
+        lambda: TensorDictSequential(
+            TensorDictModule(
+                _mlp(obs_dim, cells, out_features=action_dim), in_keys=["observation"], out_keys=["param"]
+            ),
+            TanhModule(in_keys=["param"], out_keys=["action"], spec=action_spec),
+        ),
     )
 
 
 def with_gaussian_noise(actor: TensorDictSequential, action_spec: Bounded, std: float) -> TensorDictSequential:
-    """``actor`` plus N(0, std^2) action noise when exploring (clipped to the bounds; off in evaluation)."""
-    noise = AdditiveGaussianModule(spec=action_spec, sigma_init=1.0, sigma_end=1.0, std=std, action_key="action")
+    """``actor`` plus N(0, std^2) action noise when exploring (clipped to the bounds; off in evaluation), on
+    the spec's device."""
+    noise = built_on(
+        action_spec.device,
+        lambda: AdditiveGaussianModule(spec=action_spec, sigma_init=1.0, sigma_end=1.0, std=std, action_key="action"),
+    )
     return TensorDictSequential(actor, noise)

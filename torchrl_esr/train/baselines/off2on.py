@@ -31,6 +31,7 @@ from torchrl_esr.train.agent import Agent, descend, trainable_parameters
 from torchrl_esr.train.baselines.base import target_entropy
 from torchrl_esr.train.baselines.networks import make_critics, make_density_ratio
 from torchrl_esr.train.baselines.offline import make_cql_loss
+from torchrl_esr.train.device import HOST
 
 REPLAY_INDEX, IS_ONLINE = "replay_index", "is_online"
 
@@ -47,8 +48,8 @@ class BalancedReplay:
         self.offline = offline.select(*TRANSITION_KEYS)
         self.online_buffer = online_buffer
         self.batch_size = batch_size
-        self.offline_priority = torch.ones(len(offline))  # [N_off]
-        self.online_priority = torch.ones(online_buffer.storage.max_size)  # [capacity]
+        self.offline_priority = torch.ones(len(offline), device=offline.device)  # [N_off]
+        self.online_priority = torch.ones(online_buffer.storage.max_size, device=offline.device)  # [capacity]
         self.max_priority = 1.0
 
     def __len__(self) -> int:
@@ -76,10 +77,11 @@ class BalancedReplay:
         return self._rows(torch.multinomial(priority, batch_size or self.batch_size, replacement=True))
 
     def sample_offline(self, batch_size: int) -> TensorDictBase:
-        return self._rows(torch.randint(len(self.offline), (batch_size,)))
+        return self._rows(torch.randint(len(self.offline), (batch_size,), device=self.offline.device))
 
     def sample_online(self, batch_size: int) -> TensorDictBase:
-        return self._rows(len(self.offline) + torch.randint(len(self.online_buffer), (batch_size,)))
+        online = torch.randint(len(self.online_buffer), (batch_size,), device=self.offline.device)
+        return self._rows(len(self.offline) + online)
 
     def update_priority(self, index: torch.Tensor, priority: torch.Tensor) -> None:
         """Set the priorities of joint rows ``index``."""
@@ -96,10 +98,12 @@ class Off2OnAgent:
     name = "off2on"
     pretrains = True
 
-    def __init__(self, algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int):
-        self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
+    def __init__(
+        self, algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, device: torch.device = HOST
+    ):
+        self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
         self.members = nn.ModuleList(
-            [make_cql_loss(algo, network, obs_dim, action_dim) for _ in range(algo.num_members)]
+            [make_cql_loss(algo, network, obs_dim, action_dim, device=device) for _ in range(algo.num_members)]
         )
         self.updaters = [SoftUpdate(member, tau=algo.tau) for member in self.members]
         self.optimizer = torch.optim.Adam(trainable_parameters(self.members), lr=algo.lr)
@@ -163,7 +167,7 @@ class Off2OnAgent:
         n = self.algo.num_members
         loss = Off2OnLoss(
             [copy.deepcopy(member.actor_network) for member in self.members],
-            make_critics(obs_dim, action_dim, self.network.critic_cells, 2 * n),
+            make_critics(obs_dim, action_dim, self.network.critic_cells, 2 * n, device=self.device),
             num_members=n,
             alpha_init=self.algo.alpha_init,
             target_entropy=target_entropy(self.algo.target_entropy, action_dim),
@@ -175,7 +179,9 @@ class Off2OnAgent:
         self.updater = SoftUpdate(loss, tau=self.algo.tau)
         self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=self.algo.lr)
         self._online_policy = Off2OnPolicy.from_loss(loss)
-        self.density_loss = DensityRatioLoss(make_density_ratio(obs_dim, action_dim, self.network.critic_cells))
+        self.density_loss = DensityRatioLoss(
+            make_density_ratio(obs_dim, action_dim, self.network.critic_cells, device=self.device)
+        )
         self.density_optimizer = torch.optim.Adam(trainable_parameters(self.density_loss), lr=self.algo.lr)
 
     def state_modules(self) -> dict[str, nn.Module]:
@@ -189,12 +195,20 @@ class Off2OnAgent:
         return {"optimizer": self.optimizer, "density_optimizer": self.density_optimizer}
 
 
-def _off2on_agent(algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _off2on_agent(
+    algo: Off2OnConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
     if compile:
         raise ValueError(
             "algo=off2on does not support compile=true (its updates are not one compiled step); set compile=false."
         )
-    return Off2OnAgent(algo, network, obs_dim, action_dim)
+    return Off2OnAgent(algo, network, obs_dim, action_dim, device=device)
 
 
 __all__ = ["BalancedReplay", "Off2OnAgent"]

@@ -12,22 +12,34 @@ from tensordict import TensorDictBase
 from torchrl.objectives import CQLLoss, IQLLoss, TD3BCLoss
 
 from torchrl_esr.config.schema import AWACConfig, CQLConfig, IQLConfig, NetworkConfig, TD3BCConfig
-from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.objectives.awac import AWACLoss
 from torchrl_esr.train.agent import Agent, LossAgent, adam, trainable_parameters
 from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
-from torchrl_esr.train.baselines.networks import make_critics, make_deterministic_actor, make_value, with_gaussian_noise
+from torchrl_esr.train.baselines.networks import (
+    action_spec_on,
+    make_critics,
+    make_deterministic_actor,
+    make_sac_actor,
+    make_value,
+    with_gaussian_noise,
+)
+from torchrl_esr.train.device import HOST
 
 
 def make_iql_loss(
-    algo: IQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, loss_class=IQLLoss
+    algo: IQLConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    loss_class=IQLLoss,
+    *,
+    device: torch.device = HOST,
 ) -> IQLLoss:
-    """IQL (or a subclass, e.g. PEXLoss) on a fresh actor, twin critics and V(s)."""
-    _, action_spec = specs_from_dims(obs_dim, action_dim)
+    """IQL (or a subclass, e.g. PEXLoss) on a fresh actor, twin critics and V(s), on ``device``."""
     loss = loss_class(
-        make_actor(obs_dim, action_spec, network.actor_cells),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2),
-        make_value(obs_dim, network.critic_cells),
+        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
+        make_value(obs_dim, network.critic_cells, device=device),
         num_qvalue_nets=2,
         expectile=algo.expectile,
         temperature=algo.temperature,
@@ -37,19 +49,32 @@ def make_iql_loss(
     return loss
 
 
-def _iql_agent(algo: IQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    loss = make_iql_loss(algo, network, obs_dim, action_dim)
+def _iql_agent(
+    algo: IQLConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
+    loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
     return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
 def make_cql_loss(
-    algo: CQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, loss_class=CQLLoss
+    algo: CQLConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    loss_class=CQLLoss,
+    *,
+    device: torch.device = HOST,
 ) -> CQLLoss:
-    """CQL (or Cal-QL) on a fresh actor and twin critics, its value estimator made."""
-    _, action_spec = specs_from_dims(obs_dim, action_dim)
+    """CQL (or Cal-QL) on a fresh actor and twin critics on ``device``, its value estimator made."""
     loss = loss_class(
-        make_actor(obs_dim, action_spec, network.actor_cells),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2),
+        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
         loss_function="l2",
         min_q_weight=algo.min_q_weight,
         num_random=algo.num_random,
@@ -70,16 +95,31 @@ class CQLAgent(BaselineAgent):
     ignored_losses = ("loss_actor_bc",)
 
 
-def _cql_agent(algo: CQLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    loss = make_cql_loss(algo, network, obs_dim, action_dim)
+def _cql_agent(
+    algo: CQLConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
+    loss = make_cql_loss(algo, network, obs_dim, action_dim, device=device)
     return CQLAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
-def _awac_agent(algo: AWACConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    _, action_spec = specs_from_dims(obs_dim, action_dim)
+def _awac_agent(
+    algo: AWACConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
     loss = AWACLoss(
-        make_actor(obs_dim, action_spec, network.actor_cells),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2),
+        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
         awac_lambda=algo.awac_lambda,
         max_weight=algo.max_weight,
     )
@@ -133,12 +173,20 @@ class TD3BCAgent(LossAgent):
         return {"optimizer": self.optimizer, "actor_optimizer": self.actor_optimizer}
 
 
-def _td3bc_agent(algo: TD3BCConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    _, action_spec = specs_from_dims(obs_dim, action_dim)
+def _td3bc_agent(
+    algo: TD3BCConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
+    action_spec = action_spec_on(action_dim, device)
     actor = make_deterministic_actor(obs_dim, action_spec, network.actor_cells)
     loss = TD3BCLoss(
         actor,
-        make_critics(obs_dim, action_dim, network.critic_cells, 2),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
         action_spec=action_spec,
         alpha=algo.alpha,
         policy_noise=algo.policy_noise,

@@ -7,27 +7,29 @@ online transitions only; RLPD samples 50/50 from the offline data and the online
 
 from __future__ import annotations
 
+import torch
 from torchrl.objectives import REDQLoss, SACLoss
 
 from torchrl_esr.config.schema import NetworkConfig, RLPDConfig, SACConfig, WSRLConfig
-from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.train.agent import Agent, LossAgent
 from torchrl_esr.train.baselines.base import target_entropy
-from torchrl_esr.train.baselines.networks import make_critics
+from torchrl_esr.train.baselines.networks import make_critics, make_sac_actor
+from torchrl_esr.train.device import HOST
 
 # RLPD tunes alpha without bounds; REDQLoss clamps log-alpha to [min, max] (REDQ's 0.1, 10).
 _UNBOUNDED_ALPHA = {"min_alpha": 1e-8, "max_alpha": 1e8}
 
 
 def critic_ensemble_loss_kwargs(
-    algo: RLPDConfig | WSRLConfig, network: NetworkConfig, obs_dim: int, action_dim: int
+    algo: RLPDConfig | WSRLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, device: torch.device
 ) -> dict:
     """:class:`~torchrl.objectives.REDQLoss`'s arguments for ``num_members`` LayerNorm critics whose TD
-    target is the min of ``subsample`` sampled target critics, and a fresh actor (RLPD's, WSRL's)."""
-    _, action_spec = specs_from_dims(obs_dim, action_dim)
-    return {
-        "actor_network": make_actor(obs_dim, action_spec, network.actor_cells),
-        "qvalue_network": make_critics(obs_dim, action_dim, network.critic_cells, algo.num_members, layer_norm=True),
+    target is the min of ``subsample`` sampled target critics, and a fresh actor (RLPD's, WSRL's), on ``device``."""
+    return {  # the actor first: its weights are drawn before the critics'
+        "actor_network": make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
+        "qvalue_network": make_critics(
+            obs_dim, action_dim, network.critic_cells, algo.num_members, layer_norm=True, device=device
+        ),
         "num_qvalue_nets": algo.num_members,
         "sub_sample_len": algo.subsample,
         "loss_function": "l2",
@@ -43,11 +45,18 @@ class FromScratchAgent(LossAgent):
     pretrains = False
 
 
-def _sac_agent(algo: SACConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    _, action_spec = specs_from_dims(obs_dim, action_dim)
+def _sac_agent(
+    algo: SACConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
     loss = SACLoss(
-        make_actor(obs_dim, action_spec, network.actor_cells),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2),
+        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
+        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
         num_qvalue_nets=2,
         loss_function="l2",
         alpha_init=algo.alpha_init,
@@ -57,10 +66,18 @@ def _sac_agent(algo: SACConfig, network: NetworkConfig, obs_dim: int, action_dim
     return FromScratchAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
 
 
-def _rlpd_agent(algo: RLPDConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _rlpd_agent(
+    algo: RLPDConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
     """RLPD: SAC with ``num_members`` LayerNorm critics, TD target = min of ``subsample`` sampled
     target critics, actor on the mean of all critics (TorchRL's REDQLoss does exactly this)."""
-    loss = REDQLoss(**critic_ensemble_loss_kwargs(algo, network, obs_dim, action_dim))
+    loss = REDQLoss(**critic_ensemble_loss_kwargs(algo, network, obs_dim, action_dim, device))
     loss.select_out_keys("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
     loss.make_value_estimator(gamma=algo.gamma)
     return FromScratchAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)

@@ -24,6 +24,7 @@ from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
 from torchrl_esr.train.baselines.networks import make_critics
 from torchrl_esr.train.baselines.offline import make_iql_loss
+from torchrl_esr.train.device import HOST
 
 
 def copy_params(target_loss, source_loss, names: tuple[str, ...]) -> None:
@@ -39,18 +40,25 @@ class PEXAgent(BaselineAgent):
     name = "pex"
 
     def __init__(
-        self, algo: PEXConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool = False
+        self,
+        algo: PEXConfig,
+        network: NetworkConfig,
+        obs_dim: int,
+        action_dim: int,
+        *,
+        compile: bool = False,
+        device: torch.device = HOST,
     ):
-        loss = make_iql_loss(algo, network, obs_dim, action_dim)
+        loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
         super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
-        self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
+        self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
         self.offline_actor: nn.Module | None = None
 
     def start_finetuning(self) -> None:
         """Freeze a copy of the IQL actor as pi_0; train a fresh pi_1 with the offline critics."""
         offline = self.loss
         self.offline_actor = copy.deepcopy(offline.actor_network).requires_grad_(False)
-        online = make_iql_loss(self.algo, self.network, *self.dims, loss_class=PEXLoss)
+        online = make_iql_loss(self.algo, self.network, *self.dims, loss_class=PEXLoss, device=self.device)
         policy = PEXPolicy.from_loss(online, self.offline_actor, inv_temperature=self.algo.inv_temperature)
         self.replace_loss(online, policy, tau=self.algo.tau)
         # after replace_loss, in place: TorchRL warns of a loss's targets read before an updater is attached
@@ -72,11 +80,18 @@ class PROTOAgent(BaselineAgent):
     name = "proto"
 
     def __init__(
-        self, algo: PROTOConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool = False
+        self,
+        algo: PROTOConfig,
+        network: NetworkConfig,
+        obs_dim: int,
+        action_dim: int,
+        *,
+        compile: bool = False,
+        device: torch.device = HOST,
     ):
-        loss = make_iql_loss(algo, network, obs_dim, action_dim)
+        loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
         super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
-        self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)
+        self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
         self.schedule = LinearAnneal(algo.tau_on_start, algo.tau_on_end, algo.tau_on_steps)
         self.online = False
 
@@ -86,7 +101,7 @@ class PROTOAgent(BaselineAgent):
         obs_dim, action_dim = self.dims
         online = PROTOLoss(
             copy.deepcopy(offline.actor_network),
-            make_critics(obs_dim, action_dim, self.network.critic_cells, 2),
+            make_critics(obs_dim, action_dim, self.network.critic_cells, 2, device=self.device),
             num_qvalue_nets=2,
             loss_function="l2",
             tau_on=self.schedule(0),
@@ -94,7 +109,7 @@ class PROTOAgent(BaselineAgent):
             target_entropy=target_entropy(self.algo.target_entropy, action_dim),
         )
         online.make_value_estimator(gamma=self.algo.gamma)
-        online.register_buffer("online_updates", torch.zeros((), dtype=torch.long))
+        online.register_buffer("online_updates", torch.zeros((), dtype=torch.long, device=self.device))
         self.replace_loss(online, online.actor_network, tau=self.algo.tau)
         copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params"))  # as PEX's
         self.online = True
@@ -106,12 +121,28 @@ class PROTOAgent(BaselineAgent):
         return super().update(batch, diagnostics=diagnostics)
 
 
-def _pex_agent(algo: PEXConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    return PEXAgent(algo, network, obs_dim, action_dim, compile=compile)
+def _pex_agent(
+    algo: PEXConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
+    return PEXAgent(algo, network, obs_dim, action_dim, compile=compile, device=device)
 
 
-def _proto_agent(algo: PROTOConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
-    return PROTOAgent(algo, network, obs_dim, action_dim, compile=compile)
+def _proto_agent(
+    algo: PROTOConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
+    return PROTOAgent(algo, network, obs_dim, action_dim, compile=compile, device=device)
 
 
 __all__ = ["PEXAgent", "PROTOAgent", "copy_params"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import warnings
 
+import torch
 from tensordict import TensorDictBase
 
 from torchrl_esr.config.schema import NetworkConfig, WSRLConfig
@@ -20,6 +21,7 @@ from torchrl_esr.objectives.wsrl import CalQLEnsembleLoss
 from torchrl_esr.train.agent import Agent, LossAgent, descend
 from torchrl_esr.train.baselines.calql import WithMCReturn
 from torchrl_esr.train.baselines.online import critic_ensemble_loss_kwargs
+from torchrl_esr.train.device import HOST
 
 __all__ = ["Minibatches", "WSRLAgent"]
 
@@ -91,9 +93,17 @@ class WSRLAgent(LossAgent):
         return metrics.detach()
 
 
-def _wsrl_agent(algo: WSRLConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:
+def _wsrl_agent(
+    algo: WSRLConfig,
+    network: NetworkConfig,
+    obs_dim: int,
+    action_dim: int,
+    *,
+    compile: bool,
+    device: torch.device = HOST,
+) -> Agent:
     loss = CalQLEnsembleLoss(
-        **critic_ensemble_loss_kwargs(algo, network, obs_dim, action_dim),
+        **critic_ensemble_loss_kwargs(algo, network, obs_dim, action_dim, device),
         min_q_weight=algo.min_q_weight,
         num_random=algo.num_random,
         cql_temperature=algo.cql_temperature,

@@ -10,7 +10,7 @@ defaults:
 partition: null          # SLURM partition (null: the cluster's default)
 timeout_min: 1440        # wall-clock limit per job; a job that reaches it checkpoints and is requeued
 cpus_per_task: 4         # also the job's intra-op threads (threads=null reads SLURM_CPUS_PER_TASK)
-gpus_per_node: 0         # the recipe trains on the CPU (device=cpu)
+gpus_per_node: 0         # the default device=cpu; a GPU grid: hydra.launcher.gpus_per_node=1 device=cuda
 mem_gb: 16
 array_parallelism: 64    # grid points running at once
 max_num_timeout: 20      # requeues after a time limit or a preemption before the job gives up

@@ -18,7 +18,7 @@ from torchrl_esr.train.task_checks import check_learner, check_run
 REPO = Path(__file__).resolve().parents[2]
 
 REJECTED = [
-    ("device=cuda", "device=cuda: the recipe trains on the CPU only for now.*Fix: device=cpu"),
+    ("device=tpu", "device=tpu: the recipe trains on the CPU or on CUDA. Fix: device=cpu"),
     ("pretrain.steps=-1", "pretrain.steps must be >= 0"),
     ("pretrain.batch_size=0", "pretrain.batch_size must be >= 1"),
     ("pretrain.eval_every=0", "pretrain.eval_every must be >= 1"),

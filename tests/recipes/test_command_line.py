@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
@@ -60,7 +61,7 @@ BAD_INPUTS = [
     (["eval.episodes=0"], "eval.episodes must be >= 1, got 0.", "eval.episodes to a value >= 1"),
     (["algo.gamma=1.5"], "algo.gamma must be in (0, 1]", "1.5"),
     (["threads=-1"], "threads must be >= 1 or null, got -1.", "null"),
-    (["device=cuda"], "device=cuda: the recipe trains on the CPU only", "device=cpu"),
+    (["device=tpu"], "device=tpu: the recipe trains on the CPU or on CUDA.", "device=cpu, device=cuda"),
     (["dataset.level=bad"], "dataset.level='bad' is not a level of the reacher datasets", "medium-replay"),
     (["env=metaworld_drawer", "finetune.data=relabeled"], "finetune.data=relabeled needs DMC physics", "symmetric"),
     (["resume=true"], "resume=true but", "holds no run"),
@@ -81,6 +82,15 @@ def test_a_mistake_ends_with_one_line_naming_the_setting_and_the_fix_and_writes_
     assert fix in result.stderr and result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert list(tmp_path.rglob("*")) == [cwd]  # no run folder, no .locks, no datasets folder, no outputs/
     assert seconds < 20  # the start-up checks load no torch, build no env (about 1-2 s on an idle machine)
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a machine without CUDA")
+def test_device_cuda_without_cuda_ends_with_one_line_naming_the_fix_and_writes_nothing(tmp_path):
+    result = recipe("device=cuda", "run_dir=run", f"dataset.root={tmp_path / 'datasets'}", *TINY, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr[-3000:]
+    assert result.stderr.startswith("ConfigError: device=cuda: this machine or torch build has no CUDA")
+    assert "Fix: device=cpu or device=auto" in result.stderr and result.stderr.count("\n") == 1
+    assert list(tmp_path.rglob("*")) == []  # no run folder, no datasets folder
 
 
 def test_hydra_full_error_gives_hydras_own_output(tmp_path):

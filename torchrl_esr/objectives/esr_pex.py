@@ -52,10 +52,12 @@ class PolicyExpansionESRLoss(ESRLoss):
             raise ValueError("Policy expansion samples pi_0 on plain tensors: it needs a tanh-normal actor.")
         self.inv_temperature = inv_temperature
         self.offline_actor: TensorDictModuleBase | None = None
+        self._offline_net = None  # pi_0's (net, key), found once: finding it reads the bounds on the host
 
     def expand(self) -> None:
         """The switch: freeze a copy of the current actor as pi_0 (its parameters take no gradient)."""
         self.offline_actor = copy.deepcopy(self.actor_network).requires_grad_(False)
+        self._offline_net = tanh_normal_network(self.offline_actor)
 
     @property
     def expanded(self) -> bool:
@@ -71,7 +73,7 @@ class PolicyExpansionESRLoss(ESRLoss):
 
     def sample_offline(self, tensordict: TensorDictBase) -> tuple[Tensor, Tensor]:
         """``a_0 ~ pi_0(.|s)`` and ``log pi_0(a_0|s)``: ``[B, A], [B]``."""
-        net, key = tanh_normal_network(self.offline_actor)
+        net, key = self._offline_net
         loc, scale = net(tensordict.get(key))  # [B, A] each
         return tanh_normal_rsample(loc, scale, torch.randn_like(loc))
 
@@ -123,7 +125,7 @@ class ESRPEXPolicy(TensorDictModuleBase):
         batch = tensordict.batch_size
         obs = tensordict.select(*self.in_keys, strict=False).reshape(-1)  # [B]
         flat = TensorDict({key: obs.get(key) for key in self.in_keys}, batch_size=obs.batch_size)
-        net_0, key_0 = tanh_normal_network(loss.offline_actor)
+        net_0, key_0 = loss._offline_net
         net_1, key_1 = loss._actor_net
         loc_0, scale_0 = net_0(flat.get(key_0))  # [B, A] each
         loc_1, scale_1 = net_1(flat.get(key_1))

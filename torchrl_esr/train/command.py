@@ -39,7 +39,7 @@ _HELP_FLAGS = ("--help", "-h")
 # Sections of ``--help``, in order: (title, config key, the fields shown; None: all but dicts)
 _HELP_SECTIONS = (
     ("run", "", ("seed", "run_dir", "resume", "pretrained", "pretrained_normalization", "shared_pretraining",
-                 "threads", "progress", "compile")),
+                 "device", "threads", "progress", "compile")),
     ("dataset (the offline data of M_i)", "dataset", None),
     ("pretrain (offline phase on M_i)", "pretrain", None),
     ("finetune (online phase on M_j)", "finetune", None),

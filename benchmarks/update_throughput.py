@@ -9,7 +9,7 @@ on walker and quadruped sizes), batch 256, it times side by side, in rounds whos
 - ``esr_offline`` / ``esr_online``: ``ESRAgent.update`` as the training loop calls it between logging
   steps (the hot path: ``diagnostics=False``), in pre-training and after ``start_finetuning()`` (psi frozen);
 - ``*_compiled`` (``--compile``): the same with ``compile=True`` (the loss terms under ``torch.compile``,
-  AOTAutograd compiling their backward; on CUDA ``mode="reduce-overhead"``, CUDA graphs);
+  AOTAutograd compiling their backward; on CUDA ``mode="reduce-overhead"``: the CUDA-graph update);
 - ``sac``: the project's SAC from scratch (``algo=sac``: TorchRL's ``SACLoss``, twin critics);
 - ``plain_offline`` / ``plain_online``: ``benchmarks/plain_update.py``, the same networks and losses in
   plain PyTorch with a fused Adam step (the floor a lean eager update can reach); with ``--compile`` also
@@ -48,6 +48,7 @@ from torchrl_esr.modules import make_esr_networks, specs_from_dims
 from torchrl_esr.train.agent import ESRAgent
 from torchrl_esr.train.allocator import keep_freed_memory
 from torchrl_esr.train.baselines.online import _sac_agent
+from torchrl_esr.train.device import building_on
 
 BATCH_SIZE = 256
 RESULTS = Path(__file__).parent / "results"
@@ -101,10 +102,9 @@ def esr_agent(case: Case, device: torch.device, *, online: bool, compile: bool) 
     """``algo=esr``'s learner at ``case``'s sizes (pre-training, or fine-tuning with psi frozen)."""
     cells = (case.hidden, case.hidden)
     nets = make_esr_networks(
-        *specs_from_dims(case.observation_dim, case.action_dim),
-        num_members=case.num_members, sf_cells=cells, head_cells=(case.hidden,), actor_cells=cells,
+        *specs_from_dims(case.observation_dim, case.action_dim, device=device),
+        num_members=case.num_members, sf_cells=cells, head_cells=(case.hidden,), actor_cells=cells, device=device,
     )  # fmt: skip
-    nets.successor_features.to(device), nets.qvalue.to(device), nets.actor.to(device)
     agent = ESRAgent(
         nets, lr=3e-4, tau=0.005, gamma=0.99, compile=compile, target_entropy="auto", target_entropy_scale=0.5
     )
@@ -118,9 +118,8 @@ def sac_agent(case: Case, device: torch.device):
     algo = SACConfig(name="sac", alpha_init=1.0, target_entropy="auto", gamma=0.99, lr=3e-4, tau=0.005)
     cells = [case.hidden, case.hidden]
     network = NetworkConfig(actor_cells=cells, critic_cells=cells)
-    agent = _sac_agent(algo, network, case.observation_dim, case.action_dim, compile=False)
-    agent.loss.to(device)
-    return agent
+    with building_on(device):  # as the recipe builds it (train/builders.py, make_agent)
+        return _sac_agent(algo, network, case.observation_dim, case.action_dim, compile=False, device=device)
 
 
 class _MatmulRecorder(TorchDispatchMode):
@@ -368,6 +367,9 @@ def markdown(report: dict) -> str:
             lines.append(
                 f"| {r['config']} | {r['updates_per_s']:.1f} | {frac} | {limit} | {r.get('compile_seconds', '-')} |"
             )
+    if report.get("peak_gpu_memory_mib"):
+        memory = ", ".join(f"{case} {mib:.0f} MiB" for case, mib in report["peak_gpu_memory_mib"].items())
+        lines += ["", f"Peak GPU memory (`torch.cuda.max_memory_allocated`, all of a case's configurations): {memory}."]
     lines += ["", "### Targets", ""]
     for t in report["targets"]:
         lines.append(
@@ -408,10 +410,14 @@ def run(args: argparse.Namespace) -> dict:
     cases = args.cases or (["small"] if args.quick else list(CASES))
     rounds, seconds = (3, 0.2) if args.quick else (args.rounds, 0.5)
     peak = peak_flops(device, rounds)
-    rows = []
+    rows, peak_memory = [], {}
     for name in cases:
         start = time.perf_counter()
+        if device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats(device)
         rows += measure_case(CASES[name], device, compile=args.compile, rounds=rounds, seconds=seconds)
+        if device.type == "cuda":  # every configuration of the case alive at once
+            peak_memory[name] = torch.cuda.max_memory_allocated(device) / 2**20
         print(f"{name}: {time.perf_counter() - start:.0f} s", flush=True)
     add_derived(rows, peak)
     command = f"python benchmarks/update_throughput.py --threads {args.threads}" + (
@@ -434,6 +440,7 @@ def run(args: argparse.Namespace) -> dict:
             "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         },
         "peak_flops": peak,
+        "peak_gpu_memory_mib": peak_memory,
         "results": rows,
         "targets": check_targets(rows, device),
     }

@@ -12,7 +12,7 @@ def test_the_derived_lists_are_those_once_kept_by_hand():
     # the lists as runs/run_dir.py and train/pretraining_identity.py kept them (main at a39dea4)
     assert schema.resumable_settings() == {
         "resume", "progress", "threads", "logger", "run_dir", "shared_pretraining", "experiment_name", "algo_schema",
-    }  # fmt: skip
+    } | {"device"}  # fmt: skip  (device since issue 44: a run resumes on another device)
     assert {
         "algo.reset_alpha": False,
         "algo.reinit_actor": False,

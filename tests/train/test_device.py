@@ -12,6 +12,7 @@ import dataclasses
 
 import pytest
 import torch
+import yaml
 from recipe_config import settings
 from tensordict import TensorDict
 from test_baselines import ACT, NETWORK, OBS, batch
@@ -20,9 +21,11 @@ from torchrl_esr.config.checks import check_device
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.runs.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from torchrl_esr.runs.pretrained import load_pretrained, save_pretrained
+from torchrl_esr.runs.run_dir import RunDirectory
 from torchrl_esr.runs.sealed import PortableRNGState
 from torchrl_esr.train.device import HOST, OnDevice, building_on, on_device, resolve_device, to_device
 from torchrl_esr.train.registry import AGENTS
+from torchrl_esr.train.run import resume_rules
 
 NO_CUDA = not torch.cuda.is_available()
 # agents whose batches are plain transitions (Cal-QL and WSRL also read the Monte-Carlo return), each method
@@ -227,3 +230,14 @@ def test_the_cuda_graph_update_equals_the_eager_one_on_the_same_batches(online):
             torch.testing.assert_close(found[key], expected[key], rtol=1e-4, atol=1e-5, msg=f"{key}, update {step}")
     for mine, theirs in zip(eager.loss.parameters(), graphed.loss.parameters(), strict=True):
         torch.testing.assert_close(theirs, mine, rtol=1e-3, atol=1e-5)
+
+
+def test_a_run_resumes_on_another_device(tmp_path):
+    """``device`` is resumable: ``resume=true device=...`` goes on with the run's other settings."""
+    stored = {"seed": 0, "device": "cuda", "run_dir": str(tmp_path), "resume": False}
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(stored))
+    (tmp_path / "overrides.yaml").write_text(yaml.safe_dump(["device=cuda"]))
+    asked = {**stored, "device": "cpu", "resume": True}
+    given = [f"run_dir={tmp_path}", "resume=true", "device=cpu"]
+    with RunDirectory.open(tmp_path, asked, resume=True, overrides=given, rules=resume_rules()) as run:
+        assert run.resuming and run.config["device"] == "cpu" and run.config["seed"] == 0

@@ -105,9 +105,10 @@ def esr_agent(case: Case, device: torch.device, *, online: bool, compile: bool) 
         *specs_from_dims(case.observation_dim, case.action_dim, device=device),
         num_members=case.num_members, sf_cells=cells, head_cells=(case.hidden,), actor_cells=cells, device=device,
     )  # fmt: skip
-    agent = ESRAgent(
-        nets, lr=3e-4, tau=0.005, gamma=0.99, compile=compile, target_entropy="auto", target_entropy_scale=0.5
-    )
+    with building_on(device):  # as the recipe builds it: TorchRL's value estimator's gamma on the device too
+        agent = ESRAgent(
+            nets, lr=3e-4, tau=0.005, gamma=0.99, compile=compile, target_entropy="auto", target_entropy_scale=0.5
+        )
     if online:
         agent.start_finetuning()
     return agent

@@ -40,9 +40,9 @@ def main(cfg: DictConfig) -> None:
         config = run.config  # plain, as config.yaml stores it; a resumed run goes on with its own settings
         settings = typed_settings(config)  # the same, typed: what the package reads
         check_config(settings)  # the settings alone, before torch loads; a failed check leaves no run folder behind
-        from torchrl_esr.train.task_checks import check_learner, check_task
+        from torchrl_esr.train.task_checks import check_task
 
-        pair = check_task(settings)  # what needs the task pair (the envs' registry, with torch)
+        pair = check_task(settings)  # what needs the task pair (its names) and what the method needs
         if run.finished:
             return print(f"already finished: {run.summary_file}")
 
@@ -76,7 +76,6 @@ def main(cfg: DictConfig) -> None:
 
         # Create the agent (loss, optimiser, target updates) and its replay buffers
         agent = make_agent(settings.algo, settings.network, pair, compile=settings.compile)
-        check_learner(settings, pretrains=agent.pretrains)
         buffers = make_buffers(agent, train_data, pair, settings)
         pretrained = pretrained_io(agent, dataset, config)
         if settings.pretrained and not run.resuming:

@@ -13,7 +13,7 @@ from recipe_config import composed_cfg, settings
 
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.train.loop import segment_frames
-from torchrl_esr.train.task_checks import check_learner, check_run
+from torchrl_esr.train.task_checks import check_run
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -135,9 +135,9 @@ def test_a_segment_is_rounded_up_to_the_fewest_episodes_that_fill_whole_batches(
 
 def test_no_pretraining_steps_needs_a_pretrained_agent():
     with pytest.raises(ConfigError, match="pretrain.steps=0 skips pre-training.*pretrained="):
-        check_learner(settings("pretrain.steps=0"), pretrains=True)
-    check_learner(settings("pretrain.steps=0", "pretrained=x.pt"), pretrains=True)
-    check_learner(settings("pretrain.steps=0", "algo=sac"), pretrains=False)  # SAC from scratch has no offline phase
+        check_run(settings("pretrain.steps=0"))
+    check_run(settings("pretrain.steps=0", "pretrained=x.pt"))
+    check_run(settings("pretrain.steps=0", "algo=sac"))  # SAC from scratch has no offline phase
 
 
 @pytest.mark.parametrize(
@@ -146,8 +146,8 @@ def test_no_pretraining_steps_needs_a_pretrained_agent():
 )
 def test_no_dataset_is_refused_to_a_learner_that_reads_offline_data(algo, use):
     with pytest.raises(ConfigError, match=f"dataset=none gives no offline data, but algo={algo} {use}. Fix:"):
-        check_learner(settings("dataset=none", f"algo={algo}"), pretrains=algo == "esr")
-    check_learner(settings("dataset=none", "algo=sac"), pretrains=False)
+        check_run(settings("dataset=none", f"algo={algo}"))
+    check_run(settings("dataset=none", "algo=sac"))
 
 
 @pytest.mark.parametrize(

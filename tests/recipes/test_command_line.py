@@ -63,6 +63,8 @@ BAD_INPUTS = [
     (["device=cuda"], "device=cuda: the recipe trains on the CPU only", "device=cpu"),
     (["dataset.level=bad"], "dataset.level='bad' is not a level of the reacher datasets", "medium-replay"),
     (["env=metaworld_drawer", "finetune.data=relabeled"], "finetune.data=relabeled needs DMC physics", "symmetric"),
+    (["pretrain.steps=0"], "pretrain.steps=0 skips pre-training, but algo=esr learns offline", "pretrained=<path"),
+    (["dataset=none"], "dataset=none gives no offline data, but algo=esr pre-trains", "algo=sac"),
     (["resume=true"], "resume=true but", "holds no run"),
 ]
 

@@ -345,6 +345,7 @@ def test_the_recipe_checks_its_settings_before_loading_torch():
         "import runpy, sys; runpy.run_path('recipes/esr_o2o.py', run_name='recipe');"
         "from torchrl_esr.config import check_config, run_settings; from torchrl_esr.train.run import open_run;"
         "import torchrl_esr.config.checks, torchrl_esr.config.schema, torchrl_esr.data.names;"
+        "import torchrl_esr.train.task_checks;"  # the checks that need the task pair and the method: no torch either
         "heavy = [m for m in ('torch', 'torchrl', 'dm_control', 'matplotlib', 'gymnasium') if m in sys.modules];"
         "assert not heavy, heavy"
     )
@@ -421,6 +422,8 @@ def test_every_algo_config_builds_its_agent(algo):
     )
     agent = make_agent(run.algo, run.network, check_run(run))
     assert agent.policy is not None
+    assert agent.pretrains is run.algo.pretrains  # what the start-up checks read, before any agent is built
+    assert agent.pretrains is (algo not in ("sac", "rlpd"))
     if algo.startswith("esr"):
         heads = {"esr_vanilla": 2}.get(algo, {"esr_n2": 2, "esr_n4": 4, "esr_n6": 6, "esr_n8": 8}.get(algo, 2))
         assert agent.loss.qvalue_network.num_members == heads

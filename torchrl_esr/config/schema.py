@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass
-from typing import Any, get_type_hints
+from typing import Any, ClassVar, get_type_hints
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
@@ -87,6 +87,9 @@ class EnvConfig:
 class AlgoConfig:
     """An algorithm (``recipes/config/algo/<name>.yaml``): what every method has or may set."""
 
+    pretrains: ClassVar[bool] = True
+    """whether the method learns offline on M_i before fine-tuning (``False``: from scratch on M_j); not a
+    setting but the method's nature, read by the start-up checks and by its learner's ``pretrains``"""
     name: str = setting(phase=Phase.run)
     """the method's name in run folders, loggers and ``paper_budget``"""
     agent: str | None = setting(None, added=True)
@@ -170,6 +173,7 @@ class ESRConfig(AlgoConfig):
 class SACConfig(AlgoConfig):
     """SAC from scratch on M_j (``algo/sac.yaml``)."""
 
+    pretrains: ClassVar[bool] = False  # SAC and RLPD (its subclass) have no offline phase
     alpha_init: float = MISSING
     """initial entropy temperature alpha (tuned)"""
     target_entropy: Any = MISSING

@@ -17,7 +17,7 @@ from torch import nn
 from torchrl.objectives import LossModule
 from torchrl.objectives.utils import TargetNetUpdater
 
-from torchrl_esr.config.schema import ESRConfig, NetworkConfig
+from torchrl_esr.config.schema import AlgoConfig, ESRConfig, NetworkConfig
 from torchrl_esr.modules import ESRNetworks, make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss, ESRVariant, OptimisticESRLoss
 from torchrl_esr.objectives.esr_keys import esr_diagnostics
@@ -128,7 +128,7 @@ class LossAgent:
     """
 
     name = "loss"
-    pretrains = True
+    pretrains = AlgoConfig.pretrains  # the schema's, which the start-up checks read (a method pre-trains)
 
     def __init__(
         self, loss: LossModule, policy: TensorDictModuleBase, *, lr: float, tau: float | None, compile: bool = False

@@ -27,8 +27,9 @@ def check_run(settings: RunConfig) -> TaskPair:
 
 
 def check_task(settings: RunConfig) -> TaskPair:
-    """What needs the task pair (and so the envs' modules): the data level exists for its family, and
-    relabeled fine-tuning data has DMC physics states to relabel. Returns the pair."""
+    """What needs the task pair (and so the envs' modules): the data level exists for its family,
+    relabeled fine-tuning data has DMC physics states to relabel, and the learner gets the data and
+    the pre-training it needs (:func:`check_learner`). Returns the pair."""
     pair = get_task_pair(settings.env.name)
     dataset = settings.dataset
     if dataset.kind is DatasetKind.project and not dataset.source:
@@ -38,13 +39,17 @@ def check_task(settings: RunConfig) -> TaskPair:
         raise ConfigError(
             f"finetune.data=relabeled needs DMC physics states; {pair.family} has none. Use online or symmetric."
         )
+    check_learner(settings, pair)
     return pair
 
 
-def check_learner(settings: RunConfig, *, pretrains: bool) -> None:
-    """What the learner needs: a learner that pre-trains needs pre-training steps or a
-    ``pretrained=`` agent, and offline data (as does one that mixes them into fine-tuning)."""
+def check_learner(settings: RunConfig, pair: TaskPair) -> None:
+    """What the learner needs: a method that pre-trains (its schema's
+    :attr:`~torchrl_esr.config.schema.AlgoConfig.pretrains`, which its agent reads too: nothing is built
+    here) needs pre-training steps or a ``pretrained=`` agent, and offline data (as does one that mixes
+    them into fine-tuning)."""
     algo = settings.algo.name
+    pretrains = settings.algo.pretrains
     if pretrains and settings.pretrain.steps == 0 and not settings.pretrained:
         raise ConfigError(
             f"pretrain.steps=0 skips pre-training, but algo={algo} learns offline first. "
@@ -52,7 +57,6 @@ def check_learner(settings: RunConfig, *, pretrains: bool) -> None:
             "pre-trained agent."
         )
     if settings.dataset.kind is DatasetKind.none:
-        pair = get_task_pair(settings.env.name)
         finetune_data = resolve_finetune_data(settings.finetune.data, pair, settings.algo.finetune_data)
         if pretrains or finetune_data is not FinetuneMode.online:
             use = "pre-trains on M_i's data" if pretrains else f"fine-tunes on finetune.data={finetune_data.name}"

@@ -94,7 +94,7 @@ class Off2OnAgent:
     """Off2On: jointly pre-trained CQL members, then SAC fine-tuning of the ensemble on balanced replay."""
 
     name = "off2on"
-    pretrains = True
+    pretrains = Off2OnConfig.pretrains
 
     def __init__(self, algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int):
         self.algo, self.network, self.dims = algo, network, (obs_dim, action_dim)

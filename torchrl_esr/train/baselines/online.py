@@ -1,8 +1,8 @@
 """Methods without offline pre-training: SAC from scratch on M_j and RLPD.
 
-Both set ``pretrains = False``, so the recipe skips the offline phase. SAC learns from
-online transitions only; RLPD samples 50/50 from the offline data and the online buffer
-(``finetune_data: symmetric`` in ``algo/rlpd.yaml``).
+Both have no offline phase (``SACConfig.pretrains``, which the start-up checks read too), so the
+recipe skips it. SAC learns from online transitions only; RLPD samples 50/50 from the offline data
+and the online buffer (``finetune_data: symmetric`` in ``algo/rlpd.yaml``).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def critic_ensemble_loss_kwargs(
 class FromScratchAgent(LossAgent):
     """A LossAgent with no offline phase."""
 
-    pretrains = False
+    pretrains = SACConfig.pretrains  # False, for SAC and RLPD
 
 
 def _sac_agent(algo: SACConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, compile: bool) -> Agent:

@@ -141,7 +141,8 @@ def test_ctrl_c_checkpoints_says_how_to_resume_and_the_resumed_run_equals_an_uni
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert "received SIGINT: stopping at the next checkpoint (Ctrl-C again stops at once)" in err
     command = f"python {RECIPE} run_dir={stopped} resume=true"
-    assert f"the run folder is {stopped}\nresume it with: {command}\n" in err, err[-3000:]
+    assert err.endswith(f"the run folder is {stopped}\nresume it with: {command}\n"), err[-3000:]  # nothing after
+    assert err.count("run folder") == 1 and err.count("resume=true") == 1 and "interrupted" not in err
     assert f"dataset.root={minari_root}" in (stopped / "overrides.yaml").read_text()  # recorded absolute
     at = read_progress(latest_checkpoint(stopped))
     assert at["phase"] == "offline" and 0 < at["offline_step"] < 300  # checkpointed where it stopped

@@ -290,7 +290,9 @@ class StopNotice:
     Call it with what stopped the run (:class:`~torchrl_esr.train.stop.GracefulStop` does, before
     it passes a signal on); as a context manager it does so for whatever else ends the run after
     :meth:`~torchrl_esr.runs.run_dir.RunDirectory.begin` (a crash, a second Ctrl-C), the setting,
-    dataset and damaged-checkpoint errors excepted (their message names their own fix).
+    dataset and damaged-checkpoint errors excepted (their message names their own fix). A Ctrl-C it
+    has told of leaves as ``SystemExit(130)``, so :func:`run_command` adds no line of its own; one
+    before the run began (nothing to resume) goes on as ``KeyboardInterrupt``.
     """
 
     def __init__(self, run: RunDirectory, *, script: str | None = None):
@@ -321,5 +323,8 @@ class StopNotice:
         from torchrl_esr.errors import DatasetError
         from torchrl_esr.train.run import _checkpoint_error
 
+        interrupted = isinstance(error, KeyboardInterrupt)
         if not isinstance(error, (DatasetError, *_checkpoint_error())):  # those say their own fix
-            self("Ctrl-C" if isinstance(error, KeyboardInterrupt) else f"{type(error).__name__}: {error}")
+            self("Ctrl-C, not checkpointed" if interrupted else f"{type(error).__name__}: {error}")
+        if interrupted and self.given:
+            raise SystemExit(INTERRUPTED_STATUS) from None  # told where the run is and how to resume: no more lines

@@ -157,7 +157,7 @@ README_COMMANDS = {
     "python recipes/esr_o2o.py pretrained=runs/x/pretrained.pt": CFG,
     "python recipes/esr_o2o.py -m env=reacher algo=esr,sac seed=0,1,2": "not run: a grid of 6 trainings "
     "(its first point composes: test_documented_training_commands_compose_to_a_valid_config)",
-    "python recipes/report.py multirun/reward_gap": "not run: it needs that grid's runs "
+    "python recipes/report.py multirun/adhoc": "not run: it needs that grid's runs "
     "(its arguments parse: test_documented_report_commands_parse)",
 }
 

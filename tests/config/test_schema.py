@@ -114,6 +114,8 @@ def test_every_schema_class_and_field_has_a_docstring_and_no_value():
             after = body[i + 1] if i + 1 < len(body) else None
             assert isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant), f"{field} has no docstring"
             assert isinstance(after.value.value, str) and after.value.value.strip(), field
+            if ast.unparse(node.annotation).startswith("ClassVar["):  # the method's nature, not a setting
+                continue
             value = ast.unparse(node.value)
             assert value in ("MISSING", "None") or value.startswith(("field(default_factory=", "setting(")), field
 

@@ -173,7 +173,7 @@ class ESRConfig(AlgoConfig):
 class SACConfig(AlgoConfig):
     """SAC from scratch on M_j (``algo/sac.yaml``)."""
 
-    pretrains: ClassVar[bool] = False  # SAC and RLPD (its subclass) have no offline phase
+    pretrains = False  # AlgoConfig.pretrains: SAC and RLPD (its subclass) have no offline phase
     alpha_init: float = MISSING
     """initial entropy temperature alpha (tuned)"""
     target_entropy: Any = MISSING

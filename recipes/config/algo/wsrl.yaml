@@ -10,6 +10,7 @@ defaults:
 name: wsrl
 num_members: 10          # WSRL wsrl_config.py / ensemble_config.py: critic_ensemble_size 10
 subsample: 2             # WSRL: critic_subsample_size 2
+num_random: 2            # adapted (WSRL, CORL: 10): at 10, Cal-QL's term makes an update 18-34x ESR's (docs/settings.md)
 critic_updates: 4        # WSRL launch scripts: --utd 4 (critic steps per env step; the actor 1)
 alpha_init: 1.0          # WSRL sac_config.py: temperature_init 1.0
 finetune_data: online    # no offline data retained online (WSRL's point)

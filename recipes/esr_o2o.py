@@ -21,7 +21,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from torchrl_esr.config import check_config, plain_config  # also registers the schema with Hydra
+from torchrl_esr.config import check_config, check_pretrained_file, plain_config  # also registers the schema with Hydra
 from torchrl_esr.third_party import quiet_console
 from torchrl_esr.train import GracefulStop
 from torchrl_esr.train.command import StopNotice, check_group_choices, recipe_help, run_command, typed_settings
@@ -43,6 +43,8 @@ def main(cfg: DictConfig) -> None:
         from torchrl_esr.train.task_checks import check_task
 
         pair = check_task(settings)  # what needs the task pair (its names) and what the method needs
+        if settings.pretrained and not run.resuming:
+            check_pretrained_file(settings.pretrained)  # before the data are read; its fit: once the learner is built
         if run.finished:
             return print(f"already finished: {run.summary_file}")
 

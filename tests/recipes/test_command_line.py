@@ -66,6 +66,7 @@ BAD_INPUTS = [
     (["pretrain.steps=0"], "pretrain.steps=0 skips pre-training, but algo=esr learns offline", "pretrained=<path"),
     (["dataset=none"], "dataset=none gives no offline data, but algo=esr pre-trains", "algo=sac"),
     (["resume=true"], "resume=true but", "holds no run"),
+    (["pretrained=runs/x/pretrained.pt"], "pretrained=", "finished offline phase"),
 ]
 
 

@@ -13,6 +13,7 @@ _EXPORTS = {
     "AlgoConfig": "torchrl_esr.config.schema",
     "RunConfig": "torchrl_esr.config.schema",
     "check_config": "torchrl_esr.config.checks",
+    "check_pretrained_file": "torchrl_esr.config.checks",
     "plain_config": "torchrl_esr.config.schema",
     "run_settings": "torchrl_esr.config.schema",
 }

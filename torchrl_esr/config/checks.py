@@ -14,6 +14,7 @@ import dataclasses
 import math
 import operator
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import NamedTuple
 
 from torchrl_esr.config.schema import AlgoConfig, FinetuneConfig, NetworkConfig, RunConfig
@@ -29,6 +30,7 @@ __all__ = [
     "check_finetune",
     "check_finite",
     "check_network",
+    "check_pretrained_file",
     "check_ranges",
     "check_warmup",
     "warmup_frames",
@@ -231,3 +233,14 @@ def check_config(settings: RunConfig) -> None:
     check_network(settings.network)
     check_finetune(settings.finetune)
     check_warmup(settings)
+
+
+def check_pretrained_file(path: str) -> None:
+    """``pretrained=`` names a folder that exists (the recipe asks it of a run that is not resuming, which
+    needs its own checkpoints only); whether it fits the run is checked once the learner is built."""
+    if not Path(path).is_dir():
+        what = "is a file, not a pretrained.pt folder" if Path(path).is_file() else "does not exist"
+        raise ConfigError(
+            f"pretrained={path} {what}. Fix: point pretrained= at the pretrained.pt folder that a finished "
+            "offline phase wrote (<run folder>/pretrained.pt), or drop it to pre-train."
+        )

@@ -21,7 +21,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from torchrl_esr.config import check_config, plain_config  # also registers the schema with Hydra
+from torchrl_esr.config import check_config, check_pretrained_file, plain_config  # also registers the schema with Hydra
 from torchrl_esr.third_party import quiet_console
 from torchrl_esr.train import GracefulStop
 from torchrl_esr.train.command import StopNotice, check_group_choices, recipe_help, run_command, typed_settings
@@ -40,9 +40,11 @@ def main(cfg: DictConfig) -> None:
         config = run.config  # plain, as config.yaml stores it; a resumed run goes on with its own settings
         settings = typed_settings(config)  # the same, typed: what the package reads
         check_config(settings)  # the settings alone, before torch loads; a failed check leaves no run folder behind
-        from torchrl_esr.train.task_checks import check_learner, check_task
+        from torchrl_esr.train.task_checks import check_task
 
-        pair = check_task(settings)  # what needs the task pair (the envs' registry, with torch)
+        pair = check_task(settings)  # what needs the task pair (its names) and what the method needs
+        if settings.pretrained and not run.resuming:
+            check_pretrained_file(settings.pretrained)  # before the data are read; its fit: once the learner is built
         if run.finished:
             return print(f"already finished: {run.summary_file}")
 
@@ -83,7 +85,6 @@ def main(cfg: DictConfig) -> None:
 
         # Create the agent (loss, optimiser, target updates) and its replay buffers
         agent = make_agent(settings.algo, settings.network, pair, compile=settings.compile, device=device)
-        check_learner(settings, pretrains=agent.pretrains)
         buffers = make_buffers(agent, train_data, pair, settings, device=device)
         pretrained = pretrained_io(agent, dataset, config)
         if settings.pretrained and not run.resuming:

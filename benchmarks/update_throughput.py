@@ -45,9 +45,9 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from torchrl_esr.config.schema import NetworkConfig, SACConfig
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
-from torchrl_esr.train.agent import ESRAgent
 from torchrl_esr.train.allocator import keep_freed_memory
 from torchrl_esr.train.baselines.online import _sac_agent
+from torchrl_esr.train.esr_agent import ESRAgent
 
 BATCH_SIZE = 256
 RESULTS = Path(__file__).parent / "results"

@@ -6,7 +6,7 @@ from tensordict import TensorDict
 
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss, ESRVariant
-from torchrl_esr.train.agent import ESRAgent
+from torchrl_esr.train.esr_agent import ESRAgent, ExplorationSwitch, sequential
 
 OBS, ACT = 3, 2
 AUTHOR = {"target": "min", "next_features_for_q": "online", "term_reduction": "mean"}
@@ -141,20 +141,20 @@ def test_the_q_target_ignores_psi_bar():
 
 
 def agent(n=2):
-    return ESRAgent(
+    return sequential(ESRAgent)(
         make_nets(n),
         lr=1e-3,
         tau=0.005,
         gamma=0.99,
-        sequential_updates=True,
-        carry_optimizer_state=True,
+        switch=ExplorationSwitch(carry_optimizer_state=True),
         bc_coef=1.0,
-        **AUTHOR,
+        variant=ESRVariant(head_inputs="all", **AUTHOR),
     )
 
 
-def test_the_agent_reads_the_authors_code_from_its_flat_settings_and_the_networks():
+def test_the_authors_code_is_the_variant_of_its_settings_on_all_pairs_networks():
     assert agent().loss.variant == ESRVariant.authors_code() == ESRVariant(head_inputs="all", **AUTHOR)
+    assert make_nets().head_inputs == "all"
 
 
 def test_sequential_updates_step_psi_before_q_reads_it():

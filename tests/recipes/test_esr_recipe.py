@@ -411,6 +411,7 @@ ALGO_CONFIGS = sorted(p.stem for p in (REPO / "recipes" / "config" / "algo").glo
 @pytest.mark.parametrize("algo", ALGO_CONFIGS)
 def test_every_algo_config_builds_its_agent(algo):
     from torchrl_esr.train.builders import make_agent
+    from torchrl_esr.train.esr_agent import SequentialUpdates
 
     run = settings(
         f"algo={algo}",
@@ -428,4 +429,4 @@ def test_every_algo_config_builds_its_agent(algo):
         assert agent.loss.sf_network.num_members == expected_psi
         assert agent.loss.variant.target == ("min" if algo in ("esr_vanilla", "esr_author") else "independent")
         assert agent.loss.variant.head_inputs == ("all" if algo == "esr_author" else "own")
-        assert agent.sequential_updates == (algo == "esr_author")
+        assert isinstance(agent, SequentialUpdates) == (algo == "esr_author")

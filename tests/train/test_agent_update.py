@@ -31,7 +31,8 @@ from torchrl_esr.modules import (
     tanh_normal_rsample,
 )
 from torchrl_esr.objectives import ESRLoss
-from torchrl_esr.train.agent import ESRAgent, PolyakTargets, adam
+from torchrl_esr.train.agent import PolyakTargets, adam
+from torchrl_esr.train.esr_agent import ESRAgent
 
 OBS, ACT = 5, 3
 
@@ -173,7 +174,7 @@ FAULTS_PER_UPDATE = """
 import resource, sys, torch
 from train_fakes import random_batch
 from torchrl_esr.modules import FloatMaskReLU, make_esr_networks, specs_from_dims
-from torchrl_esr.train.agent import ESRAgent
+from torchrl_esr.train.esr_agent import ESRAgent
 from torchrl_esr.train.allocator import keep_freed_memory
 torch.set_num_threads(1)
 if sys.argv[1] == "kept":

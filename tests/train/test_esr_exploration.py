@@ -1,6 +1,7 @@
 """The exploration options of ESR-O2O at the switch (docs/method.md section 2.9): each one's mechanism,
 that the defaults leave the switch as it was, and that a checkpoint restores their state."""
 
+import dataclasses
 import math
 
 import pytest
@@ -10,7 +11,7 @@ from train_fakes import random_batch
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss, OptimisticESRLoss
 from torchrl_esr.runs.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
-from torchrl_esr.train.agent import ESRAgent, OptimisticESRAgent
+from torchrl_esr.train.esr_agent import ESRAgent, ExplorationSwitch, OptimisticESRAgent
 
 OBS, ACT, HEADS = 3, 2, 3
 
@@ -27,9 +28,15 @@ def networks(seed=0, ensemble="full"):
     )
 
 
+SWITCH = {field.name for field in dataclasses.fields(ExplorationSwitch)}
+
+
 def make_agent(seed=0, **options):
     agent_class = OptimisticESRAgent if options.get("optimism_beta") else ESRAgent  # as esr_agent_class picks
-    return agent_class(networks(seed), lr=1e-2, tau=0.005, gamma=0.99, target_entropy_scale=0.5, **options)
+    switch = ExplorationSwitch(**{key: options.pop(key) for key in SWITCH & options.keys()})
+    return agent_class(
+        networks(seed), lr=1e-2, tau=0.005, gamma=0.99, target_entropy_scale=0.5, switch=switch, **options
+    )
 
 
 def make_batch(batch=8, seed=None):

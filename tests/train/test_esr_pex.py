@@ -13,7 +13,7 @@ from train_fakes import random_batch
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
 from torchrl_esr.objectives.esr_pex import ESRPEXPolicy, PolicyExpansionESRLoss
 from torchrl_esr.objectives.pex import expansion_choice
-from torchrl_esr.train.agent import ESRAgent, ESRPEXAgent, OptimisticESRAgent, esr_agent_class
+from torchrl_esr.train.esr_agent import ESRAgent, ESRPEXAgent, ExplorationSwitch, OptimisticESRAgent, esr_agent_class
 
 OBS, ACT, HEADS = 3, 2, 3
 
@@ -27,7 +27,8 @@ def networks(seed=0):
 
 def make_agent(cls=ESRPEXAgent, seed=0, **options):
     extra = {"inv_temperature": options.pop("inv_temperature", 10.0)} if cls is ESRPEXAgent else {}
-    return cls(networks(seed), lr=1e-2, tau=0.005, gamma=0.99, target_entropy_scale=0.5, **extra, **options)
+    switch = ExplorationSwitch(**options)  # the options these tests set are the switch's
+    return cls(networks(seed), lr=1e-2, tau=0.005, gamma=0.99, target_entropy_scale=0.5, switch=switch, **extra)
 
 
 def snapshot(module):

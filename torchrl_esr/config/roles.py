@@ -6,6 +6,10 @@ added later takes in runs stored before it) are derived from these roles in
 
 A field made without :func:`setting` has the default roles: read in both phases, part of a
 pre-training's identity, fixed for a run's life, present in every stored run.
+
+Beside its roles a field may name the :class:`Part` of a learner that takes it as a keyword argument of
+its own name: :func:`handed_to` gathers them, so the learner's ``from_settings`` passes a new option on
+without naming it.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from typing import Any
 
 from omegaconf import MISSING
 
-__all__ = ["Phase", "Roles", "roles", "setting"]
+__all__ = ["Part", "Phase", "Roles", "handed_to", "roles", "setting"]
 
 
 class Phase(enum.Enum):
@@ -26,6 +30,16 @@ class Phase(enum.Enum):
     online = "online"  # from the switch to fine-tuning on: never part of a pre-training's identity
     both = "both"  # either phase, or the run as a whole (the default)
     run = "run"  # neither: a label or the run's bookkeeping (folders, console, loggers, threads)
+
+
+class Part(enum.Enum):
+    """The part of ESR's learner that takes an ``algo`` setting under its own name
+    (``torchrl_esr.train.esr_agent.ESRAgent.from_settings``)."""
+
+    networks = "networks"  # a keyword argument of torchrl_esr.modules.make_esr_networks
+    loss = "loss"  # an option of the loss, torchrl_esr.objectives.ESRLoss
+    variant = "variant"  # a field of torchrl_esr.objectives.ESRVariant
+    switch = "switch"  # a field of torchrl_esr.train.esr_agent.ExplorationSwitch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,13 +66,15 @@ def setting(
     refit: bool = False,
     resumable: bool = False,
     added: bool = False,
+    part: Part | None = None,
     default_factory: Any = None,
 ) -> Any:
-    """A schema field with its ``default`` and its :class:`Roles`; ``pretraining`` defaults to whether
-    ``phase`` is one pre-training reads (``offline`` or ``both``)."""
+    """A schema field with its ``default``, its :class:`Roles` and the :class:`Part` that takes it (``None``: a
+    reader names it); ``pretraining`` defaults to whether ``phase`` is one pre-training reads (``offline`` or
+    ``both``)."""
     if pretraining is None:
         pretraining = phase in (Phase.offline, Phase.both)
-    metadata = {"roles": Roles(phase, pretraining, refit, resumable, added)}
+    metadata = {"roles": Roles(phase, pretraining, refit, resumable, added), "part": part}
     if default_factory is not None:
         return dataclasses.field(default_factory=default_factory, metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
@@ -67,3 +83,26 @@ def setting(
 def roles(field: dataclasses.Field) -> Roles:
     """A schema field's :class:`Roles` (the defaults where it was made without :func:`setting`)."""
     return field.metadata.get("roles", Roles())
+
+
+def handed_to(section: Any, part: Part) -> dict[str, Any]:
+    """The settings of ``section`` (a schema dataclass's instance) whose field names ``part``, as keyword
+    arguments: each under its own name, a choice as its value (the string the modules take).
+
+    Examples:
+        >>> @dataclasses.dataclass
+        ... class Section:
+        ...     width: int = setting(8, part=Part.networks)
+        ...     lr: float = 0.1
+        >>> handed_to(Section(), Part.networks)
+        {'width': 8}
+    """
+    return {
+        field.name: _plain(getattr(section, field.name))
+        for field in dataclasses.fields(section)
+        if field.metadata.get("part") is part
+    }
+
+
+def _plain(value: Any) -> Any:
+    return value.value if isinstance(value, enum.Enum) else value

@@ -48,7 +48,7 @@ from torchrl_esr.config.choices import (
     TermReduction,
 )
 from torchrl_esr.config.docs import field_docs
-from torchrl_esr.config.roles import Phase, roles, setting
+from torchrl_esr.config.roles import Part, Phase, roles, setting
 
 __all__ = [
     "ALGO_SCHEMAS",
@@ -112,52 +112,52 @@ class AlgoConfig:
 class ESRConfig(AlgoConfig):
     """ESR-O2O and its variants (``algo/esr*.yaml``; docs/method.md section 2)."""
 
-    num_members: int = MISSING
+    num_members: int = setting(part=Part.networks)
     """ensemble size n: psi members and Q heads (``network.num_members`` unless an ablation fixes it)"""
-    ensemble: Ensemble = MISSING
+    ensemble: Ensemble = setting(part=Part.networks)
     """``full`` (n psi, a head on each), ``shared_sr`` (one psi, n heads), ``vanilla`` (one psi, two heads)
     or ``all_pairs`` (every head reads every psi)"""
-    head: Head = MISSING
+    head: Head = setting(part=Part.networks)
     """Q head on psi: ``mlp`` or ``linear`` (Q = psi^T w)"""
     head_layers: int | None = None
     """hidden layers of each Q head, each as wide as ``network.head_cells[0]``; ``null``: ``network.head_cells``"""
-    sf_layer_norm: bool = MISSING
+    sf_layer_norm: bool = setting(part=Part.networks)
     """LayerNorm after every hidden Linear of psi"""
-    feature: Feature = MISSING
+    feature: Feature = setting(part=Part.networks)
     """the basic feature phi: ``observation``, ``next_observation`` or ``observation_action``"""
-    target: Target = MISSING
+    target: Target = setting(part=Part.variant)
     """``independent`` (member k bootstraps from its own target) or ``min`` (from the minimum over target heads)"""
-    next_features_for_q: NextFeatures = MISSING
+    next_features_for_q: NextFeatures = setting(part=Part.variant)
     """psi(s', a') of the Q target from ``target`` (psi_bar) or ``online`` (psi)"""
-    term_reduction: TermReduction = MISSING
+    term_reduction: TermReduction = setting(part=Part.variant)
     """``sum`` or ``mean`` over members, heads and vector entries of a sample's loss"""
-    backup_entropy: bool = MISSING
+    backup_entropy: bool = setting(part=Part.loss)
     """whether the TD targets carry the entropy term"""
-    sr_grad_from_q: bool = MISSING
+    sr_grad_from_q: bool = setting(part=Part.loss)
     """whether the Q loss also trains psi (``false``: it sees psi detached)"""
-    bc_coef: float = MISSING
+    bc_coef: float = setting(part=Part.loss)
     """behaviour-cloning weight of the offline actor loss (off online)"""
-    alpha_init: float = MISSING
+    alpha_init: float = setting(part=Part.loss)
     """initial entropy temperature alpha"""
-    fixed_alpha: bool = MISSING
+    fixed_alpha: bool = setting(part=Part.loss)
     """keep alpha at ``alpha_init`` instead of tuning it"""
     target_entropy: Any = MISSING
     """``auto_half`` (-|A|/2), ``auto`` (-|A|) or a number"""
     sequential_updates: bool = MISSING
     """step psi, then Q, then actor and alpha, each on the updated networks; ``false``: one step on the losses' sum"""
-    carry_optimizer_state: bool = MISSING
+    carry_optimizer_state: bool = setting(part=Part.switch)
     """keep the Adam moments at the switch to fine-tuning"""
-    reset_alpha: bool = setting(False, phase=Phase.online, added=True)
+    reset_alpha: bool = setting(False, phase=Phase.online, added=True, part=Part.switch)
     """set alpha back to ``alpha_init`` when fine-tuning starts"""
-    reinit_actor: bool = setting(False, phase=Phase.online, added=True)
+    reinit_actor: bool = setting(False, phase=Phase.online, added=True, part=Part.switch)
     """a fresh actor at the switch (psi kept)"""
-    reinit_qvalue: bool = setting(False, phase=Phase.online, added=True)
+    reinit_qvalue: bool = setting(False, phase=Phase.online, added=True, part=Part.switch)
     """fresh Q heads (and their targets) at the switch (psi kept)"""
     optimism_beta: float = setting(0.0, phase=Phase.online, added=True)
     """beta_0 > 0: online, the actor maximises mean_k Q_k + beta_t std_k Q_k (0: min_k Q_k)"""
     optimism_updates: int | None = setting(None, phase=Phase.online, added=True)
     """online updates over which beta_t anneals linearly to 0; ``null``: beta_t stays ``optimism_beta``"""
-    finetune_sr: bool = setting(False, phase=Phase.online, added=True)
+    finetune_sr: bool = setting(False, phase=Phase.online, added=True, part=Part.switch)
     """keep training psi online instead of freezing it at the switch (the paper freezes it)"""
     policy_expansion: bool | None = setting(None, phase=Phase.online, added=True)
     """at the switch the actor is frozen as pi_0 beside a new pi_1, acting by a softmax over the Q heads'

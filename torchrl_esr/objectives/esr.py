@@ -59,7 +59,7 @@ class ESRLoss(ESRParameters, Temperature, ESRKeys, TDValueEstimatorMixin, LossMo
     ``SoftUpdate`` moves both), and ``loss_qvalue`` is ``L_q + L_sr``. Each parameter still gets the
     gradient of its own term only: ``L_q`` sees psi detached and ``L_sr`` never reads the heads. ``L_sr``
     alone is reported as the diagnostic ``sr_loss``. ``sr_in_critic=False`` (what
-    :class:`~torchrl_esr.train.agent.ESRAgent` uses) keeps psi apart: its parameters under
+    :class:`~torchrl_esr.train.esr_agent.ESRAgent` uses) keeps psi apart: its parameters under
     ``sf_network_params``, its loss under ``loss_sr``, to be optimised and summed by the caller
     (``docs/method.md`` section 2.12). ``sf_network_params`` and ``target_sf_network_params`` name psi's
     parameters in both layouts.
@@ -452,7 +452,7 @@ class ESRLoss(ESRParameters, Temperature, ESRKeys, TDValueEstimatorMixin, LossMo
 
         ``noise``: the standard normal draws of ``a~ ~ pi(.|s)`` and ``a' ~ pi(.|s')``, ``[2B, A]`` (see
         :meth:`_sample_actions`); ``None`` draws them here. The hot path of
-        :class:`~torchrl_esr.train.agent.ESRAgent` calls this with ``diagnostics`` only on logging steps.
+        :class:`~torchrl_esr.train.esr_agent.ESRAgent` calls this with ``diagnostics`` only on logging steps.
         """
         sampled, log_prob = self._sample_actions((tensordict, tensordict.get("next")), noise)  # [2B, A], [2B]
         action_pi, next_action = sampled.chunk(2)  # [B, A] each

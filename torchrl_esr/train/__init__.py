@@ -11,7 +11,7 @@ _EXPORTS = {
     "Agent": "torchrl_esr.train.agent",
     "Buffers": "torchrl_esr.train.pipeline",
     "ConfigError": "torchrl_esr.errors",
-    "ESRAgent": "torchrl_esr.train.agent",
+    "ESRAgent": "torchrl_esr.train.esr_agent",
     "GracefulStop": "torchrl_esr.train.stop",
     "LossAgent": "torchrl_esr.train.agent",
     "OfflineToOnline": "torchrl_esr.train.pipeline",

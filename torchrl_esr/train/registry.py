@@ -12,12 +12,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from torchrl_esr.errors import ConfigError
-from torchrl_esr.train.agent import Agent, build_esr_agent
+from torchrl_esr.train.agent import Agent
 from torchrl_esr.train.baselines import BUILDERS
+from torchrl_esr.train.esr_agent import ESRAgent
 
 AgentBuilder = Callable[..., Agent]
 
-AGENTS: dict[str, AgentBuilder] = {"esr": build_esr_agent, **BUILDERS}
+AGENTS: dict[str, AgentBuilder] = {"esr": ESRAgent.from_settings, **BUILDERS}
 
 
 def agent_builder(name: str) -> AgentBuilder:

@@ -25,7 +25,7 @@ from torchrl_esr.config import check_config, plain_config  # also registers the 
 from torchrl_esr.third_party import quiet_console
 from torchrl_esr.train import GracefulStop
 from torchrl_esr.train.command import StopNotice, check_group_choices, recipe_help, run_command, typed_settings
-from torchrl_esr.train.run import exit_on_user_error, open_run
+from torchrl_esr.train.run import exit_on_user_error, open_run, run_threads
 
 SCRIPT = "recipes/esr_o2o.py"
 
@@ -36,7 +36,9 @@ def main(cfg: DictConfig) -> None:
     started = time.perf_counter()
     quiet_console()
     check_group_choices()  # an optional group's unknown option (experiment=...), which Hydra composes without
-    with open_run(plain_config(cfg)) as run, StopNotice(run) as notice:
+    asked = plain_config(cfg)
+    threads = run_threads(asked)  # the command line's threads=, else the CPUs the launcher gave this job
+    with open_run(asked) as run, StopNotice(run) as notice:
         config = run.config  # plain, as config.yaml stores it; a resumed run goes on with its own settings
         settings = typed_settings(config)  # the same, typed: what the package reads
         check_config(settings)  # the settings alone, before torch loads; a failed check leaves no run folder behind
@@ -62,10 +64,10 @@ def main(cfg: DictConfig) -> None:
         from torchrl_esr.train.seeding import seed_everything, set_threads
         from torchrl_esr.train.summary import run_summary
 
-        set_threads(run.threads)
+        set_threads(threads)
 
         # Create the offline dataset of M_i, normalised by its own statistics (or a pre-training's)
-        dataset = run_dataset(offline_dataset(settings.dataset, pair, progress=settings.progress), config)
+        dataset = run_dataset(offline_dataset(settings.dataset, pair, progress=settings.progress), settings)
         train_data = normalized(dataset, settings.env.reward_shift)
         seed_everything(settings.seed)  # after the data: a run that collected them goes on like one that read them
 
@@ -102,7 +104,7 @@ def main(cfg: DictConfig) -> None:
             load_pretrained=pretrained.load,
             logger=logger,
             show_progress=settings.progress,
-            shared=shared_pretraining(config, run.threads),
+            shared=shared_pretraining(config, threads),
             process_started=started,
         )
         # Ctrl-C / SIGTERM / SIGUSR2 from here on: a checkpoint, the resume command, then exit (before: the

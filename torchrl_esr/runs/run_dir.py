@@ -214,7 +214,6 @@ class RunDirectory(RunLayout):
         *,
         resuming: bool,
         lock: RunLock,
-        threads: int | None = None,
         overrides: list[str] | None = None,
         in_grid: bool = False,
         created: tuple[Path, ...] = (),
@@ -225,7 +224,6 @@ class RunDirectory(RunLayout):
         self.resuming = resuming
         self._lock: RunLock | None = lock
         self._begun = resuming
-        self.threads = threads  # intra-op threads of this job (None: PyTorch's default)
         self.overrides = overrides  # the command-line overrides (written by begin)
         self._created = created  # the folders open() made, deepest first: removed again if the run never begins
 
@@ -237,14 +235,13 @@ class RunDirectory(RunLayout):
         *,
         resume: bool | str | None,
         in_grid: bool = False,
-        threads: int | None = None,
         overrides: list[str] | None = None,
         rules: ResumeRules = ResumeRules(),
     ) -> RunDirectory:
         """Claim ``path`` for a run of ``config``; raises :class:`ConfigError` when that cannot be done safely.
 
-        ``threads`` and ``overrides`` (the command line, written to ``overrides.yaml`` by :meth:`begin`)
-        are carried for the recipe. A run found in ``path`` is resumed: in a single run (``overrides``
+        ``overrides`` is the command line, written to ``overrides.yaml`` by :meth:`begin`. A run found in ``path``
+        is resumed: in a single run (``overrides``
         given, not ``in_grid``) with its own settings (:func:`resumed_config`), in a grid or without
         ``overrides`` with ``config``, which must compare equal to it; the returned run's :attr:`config`
         is the config to go on with.
@@ -283,7 +280,7 @@ class RunDirectory(RunLayout):
                 logger.error("The run in %s was refused: %s", path, error)
             raise
         return cls(
-            path, config, resuming=saved.exists(), lock=lock, threads=threads, overrides=overrides,
+            path, config, resuming=saved.exists(), lock=lock, overrides=overrides,
             in_grid=in_grid, created=created or (path,),
         )  # fmt: skip
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from torchrl.envs import EnvBase, ObservationNorm, RewardScaling, RewardSum
 from torchrl.record.loggers import get_logger
 
-from torchrl_esr.config.choices import ExtraLogger
+from torchrl_esr.config.choices import ExtraLogger, FinetuneMode
 from torchrl_esr.config.schema import AlgoConfig, DatasetConfig, NetworkConfig, RunConfig
 from torchrl_esr.data import (
     OfflineDataset,
@@ -139,13 +139,13 @@ def make_buffers(
     finetune = settings.finetune
     offline = make_offline_buffer(train_data, settings.pretrain.batch_size, device=device)
     online = make_online_buffer(finetune.buffer_size, finetune.batch_size, device=device)
-    mode = resolve_finetune_data(finetune.data, pair, settings.algo.finetune_data).value
+    mode = resolve_finetune_data(finetune.data, pair, settings.algo.finetune_data)
     mixed = make_finetune_buffer(
-        mode,
+        mode.value,
         online,
         train_data,
         batch_size=finetune.batch_size,
-        relabel=(pair.family, pair.online_task) if mode == "relabeled" else None,
+        relabel=(pair.family, pair.online_task) if mode is FinetuneMode.relabeled else None,
     )
     offline, mixed = agent.prepare_buffers(train_data, offline, mixed)
     return Buffers(offline=offline, online=online, finetune=mixed)

@@ -76,7 +76,7 @@ def evaluate_run(
     set_threads(threads)
     # never collect: the run read this dataset, and a missing one is refused naming the command that makes it
     data_settings = dataclasses.replace(settings.dataset, collect_if_missing=False)
-    dataset = run_dataset(offline_dataset(data_settings, pair, progress=False), config)
+    dataset = run_dataset(offline_dataset(data_settings, pair, progress=False), settings)
     seed_everything(settings.seed)
     agent = make_agent(settings.algo, settings.network, pair)  # uncompiled: it takes no gradient step
     loaded = _load_agent(agent, phase, last, layout, dataset, config)

@@ -1,6 +1,6 @@
 """A recipe's run under Hydra: which folder it owns, whether it resumes, how many threads.
 
-:func:`open_run` is the one place that reads Hydra's runtime: in a single run the folder
+:func:`open_run` and :func:`run_threads` are the one place that reads Hydra's runtime: in a single run the folder
 is ``run_dir``; in a grid (``-m``) it is the grid point's own folder, ``hydra.sweep.dir``
 plus a subfolder named from the point's overrides, the same on every requeue, and
 ``resume`` defaults to ``auto``. A resumed run continues with the settings it was started
@@ -23,6 +23,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import OmegaConf
 
+from torchrl_esr.config.choices import PretrainedNormalization
 from torchrl_esr.config.paths import absolute_overrides, absolute_paths
 from torchrl_esr.config.schema import added_settings, resumable_settings
 from torchrl_esr.errors import ConfigError, DatasetError
@@ -30,10 +31,11 @@ from torchrl_esr.runs.run_dir import ResumeRules, RunDirectory
 from torchrl_esr.train.seeding import job_threads
 
 if TYPE_CHECKING:
+    from torchrl_esr.config.schema import RunConfig
     from torchrl_esr.data import OfflineDataset
     from torchrl_esr.train.agent import Agent
 
-__all__ = ["PretrainedIO", "exit_on_user_error", "open_run", "pretrained_io", "run_dataset"]
+__all__ = ["PretrainedIO", "exit_on_user_error", "open_run", "pretrained_io", "run_dataset", "run_threads"]
 
 USER_ERROR_STATUS = 2  # the exit status of a command stopped by a setting or dataset to fix
 
@@ -73,21 +75,31 @@ def _checkpoint_error() -> tuple[type[Exception], ...]:
     return (checkpoint.CheckpointError,) if checkpoint is not None else ()
 
 
+def _hydra():
+    """Hydra's runtime config (``None`` outside a Hydra run) and whether this job is a grid's point."""
+    hydra = HydraConfig.get() if HydraConfig.initialized() else None
+    return hydra, hydra is not None and hydra.mode == RunMode.MULTIRUN
+
+
+def run_threads(config: Mapping) -> int | None:
+    """This job's intra-op threads (:func:`~torchrl_esr.train.seeding.job_threads`): the command line's
+    ``threads`` if set (a resumed run may change it), else the CPUs its launcher gave it."""
+    hydra, in_grid = _hydra()
+    return job_threads(config.get("threads"), OmegaConf.to_container(hydra.launcher, resolve=True) if in_grid else None)
+
+
 def open_run(config: dict) -> RunDirectory:
     """Claim this job's run folder (see :class:`~torchrl_esr.runs.run_dir.RunDirectory`).
 
-    ``config["run_dir"]`` is set to the folder actually used, and the returned run's
-    ``threads`` to :func:`~torchrl_esr.train.seeding.job_threads` of the launcher. Its path settings
-    are made absolute from the command's working directory (:mod:`torchrl_esr.config.paths`). In a single
-    run, a run found there is resumed with its own settings (its ``config.yaml``): ``run.config``
-    is the config to go on with, and a command-line override that changes a setting is refused by
-    name. A grid's point is resumed by the grid's command, whose config must equal the run's.
+    ``config["run_dir"]`` is set to the folder actually used. Its path settings are made absolute from the
+    command's working directory (:mod:`torchrl_esr.config.paths`). In a single run, a run found there is
+    resumed with its own settings (its ``config.yaml``): ``run.config`` is the config to go on with, and a
+    command-line override that changes a setting is refused by name. A grid's point is resumed by the
+    grid's command, whose config must equal the run's.
     """
-    hydra = HydraConfig.get() if HydraConfig.initialized() else None
-    in_grid = hydra is not None and hydra.mode == RunMode.MULTIRUN
+    hydra, in_grid = _hydra()
     if in_grid:
         config["run_dir"] = hydra.runtime.output_dir
-    launcher = OmegaConf.to_container(hydra.launcher, resolve=True) if in_grid else None
     base = hydra.runtime.cwd if hydra is not None else os.getcwd()  # where the user started the command
     config.update(absolute_paths(config, base))  # relative folders and files from there, once
     given = absolute_overrides(hydra.overrides.task, config, base) if hydra is not None else None
@@ -96,19 +108,18 @@ def open_run(config: dict) -> RunDirectory:
         config,
         resume=config.get("resume"),
         in_grid=in_grid,
-        threads=job_threads(config.get("threads"), launcher),
         overrides=given,
         rules=resume_rules(),
     )
 
 
-def run_dataset(dataset: OfflineDataset, config: Mapping) -> OfflineDataset:
+def run_dataset(dataset: OfflineDataset, settings: RunConfig) -> OfflineDataset:
     """``dataset`` with the normalisation this run uses: its own statistics, or, with
     ``pretrained=PATH pretrained_normalization=saved``, those the pre-trained agent was trained with."""
-    if config.get("pretrained") and config.get("pretrained_normalization") == "saved":
+    if settings.pretrained and settings.pretrained_normalization is PretrainedNormalization.saved:
         from torchrl_esr.runs.pretrained import read_pretrained
 
-        saved = read_pretrained(config["pretrained"])
+        saved = read_pretrained(settings.pretrained)
         return dataclasses.replace(dataset, obs_mean=saved.obs_mean, obs_std=saved.obs_std)
     return dataset
 
@@ -130,13 +141,15 @@ class PretrainedIO:
 
 
 def pretrained_io(agent: Agent, dataset: OfflineDataset, config: Mapping) -> PretrainedIO:
-    """The :class:`PretrainedIO` of ``agent`` trained on ``dataset`` with ``config``."""
+    """The :class:`PretrainedIO` of ``agent`` trained on ``dataset`` with ``config``, in its plain form
+    (``config.yaml``'s), which the pre-training's identity is hashed from as stored."""
     from torchrl_esr.runs.pretrained import check_pretrained, load_pretrained, save_pretrained
     from torchrl_esr.train.pretraining_identity import pretrained_identity
 
     identity = pretrained_identity(config)
     statistics = {"dataset_id": dataset.dataset_id, "obs_mean": dataset.obs_mean, "obs_std": dataset.obs_std}
-    saved_normalization = config.get("pretrained_normalization") == "saved"
+    normalization = PretrainedNormalization[config["pretrained_normalization"]]  # config.yaml holds a choice's name
+    saved_normalization = normalization is PretrainedNormalization.saved
 
     def save(path: Path) -> None:
         if not path.exists():  # a resumed run has written it already

@@ -16,16 +16,12 @@ device: cpu            # the recipe trains on the CPU (the GPU update: benchmark
 compile: false         # torch.compile the update, both phases: pays for runs of thousands of updates (docs/speed.md)
 progress: true         # tqdm bars
 run_dir: runs/${env.name}/${algo.name}/seed${seed}-${now:%Y%m%d-%H%M%S}   # single runs; grids use the sweep folder
-resume: null           # false | true | auto (continue a run with the same config, else start one); null = auto in grids, false otherwise
-pretrained: null       # path to a pretrained.pt: skip offline pre-training
 pretrained_normalization: dataset  # dataset: the pre-training must come from this dataset | saved: use its saved statistics
-shared_pretraining: null  # a folder: runs that pre-train alike (they differ only online) share one pre-training there
 experiment_name: adhoc # a grid's folder under multirun/ (each experiment config names its own)
+# resume, pretrained, shared_pretraining, threads and logger.extra/group/kwargs keep the schema's defaults
+# (torchrl_esr/config/schema.py; --help lists every setting with its value and doc)
 logger:                # CSV metrics are always written under run_dir/logs
-  extra: null          # also log to: tensorboard | wandb (runs are named env-algo-level-seedN)
   project: torchrl_esr # W&B project
-  group: null          # W&B group; null = the env pair
-  kwargs: {}           # passed to that logger (e.g. wandb settings)
 
 hydra:
   run:

@@ -6,8 +6,7 @@ name: esr
 agent: esr               # the learner (ablations keep it and change settings)
 num_members: ${network.num_members}  # n: psi members and Q heads (the scale sets it; ablations fix it)
 ensemble: full           # full | shared_sr (one psi, n heads) | vanilla (one psi, two heads) | all_pairs (every head reads every psi)
-head: mlp                # mlp | linear (Q = psi^T w)
-head_layers: null        # null: network.head_cells as given | k: k hidden layers as wide as network.head_cells[0]
+head: mlp                # mlp | linear (Q = psi^T w); head_layers (the schema's null): network.head_cells as given
 sf_layer_norm: true      # LayerNorm after every hidden Linear of psi
 feature: observation     # observation | next_observation | observation_action
 target: independent      # independent (member k bootstraps from its own target) | min

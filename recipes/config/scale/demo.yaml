@@ -28,7 +28,6 @@ finetune:
   segment_episodes: 2    # checkpoints at the end of every segment of whole episodes (rounded up to whole batches: AntMaze umaze 5)
   utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
   random_frames: 0
-  warmup_frames: 0      # online frames collected by the pre-trained policy before the first update (WSRL's warm-up); the algo may set its own
   batch_size: 128
   buffer_size: 100000
   eval_every: 3500

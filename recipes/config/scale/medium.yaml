@@ -8,7 +8,6 @@
 # jump, 1 thread beside another job), about 45 at UTD 1.
 # The paper's networks are 1024 wide.
 scale_name: medium
-threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 network:
   num_members: 6
   sf_cells: [64, 64]
@@ -33,7 +32,6 @@ finetune:
   segment_episodes: 2
   utd_ratio: 0.5          # the paper: 1; halved for CPU time, alike for every method
   random_frames: 0
-  warmup_frames: 0      # online frames collected by the pre-trained policy before the first update (WSRL's warm-up); the algo may set its own
   batch_size: 256
   buffer_size: 1000000
   eval_every: 5000

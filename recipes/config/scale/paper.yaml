@@ -4,7 +4,6 @@
 # (paper, App. A), the offline-to-online baselines AWAC, Off2On, PEX and PROTO 500k (paper, App. A),
 # esr_author the authors' released code's 500k with an evaluation every 5k steps.
 scale_name: paper
-threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 network:
   num_members: 10       # ensemble size of ensemble methods
   sf_cells: [256, 256]
@@ -31,7 +30,6 @@ finetune:
   segment_episodes: 10
   utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
   random_frames: 0
-  warmup_frames: 0      # online frames collected by the pre-trained policy before the first update (WSRL's warm-up); the algo may set its own
   batch_size: 256
   buffer_size: 1000000
   eval_every: ${oc.select:paper_budget.finetune_eval_every.${algo.name},${paper_budget.finetune_eval_every.default}}

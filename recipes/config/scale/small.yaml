@@ -4,7 +4,6 @@
 # budgets this short favour methods that transfer from pre-training; SAC from scratch
 # needs about 15-20k steps to learn a reacher target.
 scale_name: small
-threads: null           # intra-op threads; null = the launcher's CPUs per task (SLURM_CPUS_PER_TASK), else PyTorch's default
 network:
   num_members: 6         # ensemble size of ensemble methods (paper: stable from n >= 6)
   sf_cells: [128, 128]
@@ -29,7 +28,6 @@ finetune:
   segment_episodes: 2
   utd_ratio: 1          # gradient updates per collected frame (update-to-data ratio)
   random_frames: 0
-  warmup_frames: 0      # online frames collected by the pre-trained policy before the first update (WSRL's warm-up); the algo may set its own
   batch_size: 256
   buffer_size: 1000000
   eval_every: 2000

@@ -110,7 +110,11 @@ class AlgoConfig:
 
 @dataclass
 class ESRConfig(AlgoConfig):
-    """ESR-O2O and its variants (``algo/esr*.yaml``; docs/method.md section 2)."""
+    """ESR-O2O and its variants (``algo/esr*.yaml``; docs/method.md section 2).
+
+    A field with a ``part`` reaches that part of the learner under its own name (``ESRAgent.from_settings``,
+    :func:`~torchrl_esr.config.roles.handed_to`).
+    """
 
     num_members: int = setting(part=Part.networks)
     """ensemble size n: psi members and Q heads (``network.num_members`` unless an ablation fixes it)"""

@@ -3,7 +3,7 @@
 Every algorithm the recipes run is an ``Agent``: ``update(batch)`` does one gradient step
 and returns detached metrics, ``policy`` acts in the env, ``start_finetuning()`` is the
 switch from the offline to the online phase, and ``state_modules``/``state_optimizers``
-name what a checkpoint must hold.
+name what a checkpoint must hold. ESR-O2O's learner is :mod:`torchrl_esr.train.esr_agent`'s.
 """
 
 from __future__ import annotations

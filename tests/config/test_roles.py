@@ -10,9 +10,11 @@ from torchrl_esr.config.schema import ALGO_SCHEMAS, ESRConfig, RunConfig
 
 def test_the_derived_lists_are_those_once_kept_by_hand():
     # the lists as runs/run_dir.py and train/pretraining_identity.py kept them (main at a39dea4)
+    # device joined them with issue 44: a run resumes on another device
     assert schema.resumable_settings() == {
         "resume", "progress", "threads", "logger", "run_dir", "shared_pretraining", "experiment_name", "algo_schema",
-    } | {"device"}  # fmt: skip  (device since issue 44: a run resumes on another device)
+        "device",
+    }  # fmt: skip
     assert {
         "algo.reset_alpha": False,
         "algo.reinit_actor": False,

@@ -21,14 +21,14 @@ ESR_FINAL = {0: 500.0, 1: 520.0}
 RLPD_FINAL = {0: 400.0, 1: 440.0, 2: 420.0}
 
 
-def config(algo: str, seed: int, **finetune) -> dict:
+def config(algo: str, seed: int, pretrain_steps: int = 100, **finetune) -> dict:
     """A resolved config.yaml: the sections the online phase sees, and an offline budget."""
     return {
         "seed": seed,
         "env": {"name": ENV, "hparams": "locomotion"},
         "algo": {"name": algo},
         "dataset": {"kind": "project", "level": LEVEL},
-        "pretrain": {"steps": 100},
+        "pretrain": {"steps": pretrain_steps},
         "finetune": {"frames": 1000, "utd_ratio": 0.5, "eval_every": 500, **finetune},
         "eval": {"episodes": 5},
         "network": {"num_members": 6},
@@ -36,11 +36,13 @@ def config(algo: str, seed: int, **finetune) -> dict:
     }
 
 
-def write_run(sweep: Path, algo: str, seed: int, final: float, *, pretrained: bool, **finetune) -> None:
+def write_run(
+    sweep: Path, algo: str, seed: int, final: float, *, pretrained: bool, pretrain_steps: int = 100, **finetune
+) -> None:
     """A finished grid point: config.yaml, overrides.yaml and a summary.json with two online evaluations."""
     run = sweep / f"algo={algo},seed={seed}"
     run.mkdir(parents=True)
-    (run / "config.yaml").write_text(yaml.safe_dump(config(algo, seed, **finetune)))
+    (run / "config.yaml").write_text(yaml.safe_dump(config(algo, seed, pretrain_steps, **finetune)))
     (run / "overrides.yaml").write_text(yaml.safe_dump([f"algo={algo}", f"seed={seed}"]))
     offline = {
         "task": "run",
@@ -111,11 +113,22 @@ def test_a_method_of_this_sweep_or_one_without_a_finished_run_there_is_refused(s
         merged(mine, other, methods)
 
 
-def test_a_reused_method_that_pre_trained_is_refused(sweeps):
+def test_a_reused_method_that_pre_trained_at_this_sweeps_offline_settings_is_counted(sweeps):
     mine, other = sweeps
     write_run(other, "iql", 0, 300.0, pretrained=True)
-    with pytest.raises(ReuseError, match="pre-trained \\(100 offline steps\\)"):
+    sweep, reuse = merged(mine, other, ("iql",))
+    assert [r.point.method for r in sweep.records].count("iql") == 1 and reuse.pretrained
+    assert "their offline and online phases have this sweep's settings" in reuse.sentence()
+    assert "scale_name, pretrain settings equal" in reuse.sentence()
+
+
+def test_a_reused_method_that_pre_trained_at_another_offline_budget_is_refused_naming_it(sweeps):
+    mine, other = sweeps
+    write_run(other, "iql", 0, 300.0, pretrained=True, pretrain_steps=1000)
+    with pytest.raises(ReuseError, match="`pretrain.steps: 100 -> 1000`.*the offline or online phase differs"):
         merged(mine, other, ("iql",))
+    write_run(other, "sac", 0, 300.0, pretrained=False, pretrain_steps=1000)  # no offline phase: not compared
+    assert merged(mine, other, ("sac",))[1].runs == 1
 
 
 def test_parse_reuse_reads_the_sweep_and_its_methods():
@@ -136,3 +149,14 @@ def test_command_line_merges_or_refuses_with_exit_status_2(sweeps, tmp_path, cap
     assert cli.main([str(mine), "--reuse", f"{tmp_path / 'nowhere'}:rlpd", "--quiet", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "esr already in" in err and "nowhere: no such folder" in err
+
+
+def test_a_setting_added_since_the_reused_runs_is_compared_at_its_neutral_value_whichever_side_is_older(tmp_path):
+    old = tmp_path / "old"
+    write_run(old, "esr", 0, 480.0, pretrained=True)  # stored before finetune.warmup_frames existed
+    same, warmed = tmp_path / "same", tmp_path / "warmed"
+    write_run(same, "esr_pex", 0, 500.0, pretrained=True, warmup_frames=0)  # the value that behaves as its absence
+    write_run(warmed, "esr_pex", 0, 500.0, pretrained=True, warmup_frames=1000)
+    assert merged(same, old, ("esr",))[1].runs == 1
+    with pytest.raises(ReuseError, match="`finetune.warmup_frames: 1000 -> 0`"):
+        merged(warmed, old, ("esr",))

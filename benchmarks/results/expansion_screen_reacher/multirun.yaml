@@ -128,11 +128,10 @@ hydra:
     task:
     - experiment=expansion_screen_reacher
     - threads=1
-    - algo=pex
   job:
     name: esr_o2o
     chdir: false
-    override_dirname: algo=pex
+    override_dirname: ''
     id: ???
     num: ???
     config_name: esr_o2o

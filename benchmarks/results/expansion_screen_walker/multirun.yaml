@@ -128,11 +128,10 @@ hydra:
     task:
     - experiment=expansion_screen_walker
     - threads=1
-    - algo=esr_pex,esr_pex_copy,esr_pex_reinit,esr_pex_warmup
   job:
     name: esr_o2o
     chdir: false
-    override_dirname: algo=esr_pex,esr_pex_copy,esr_pex_reinit,esr_pex_warmup
+    override_dirname: ''
     id: ???
     num: ???
     config_name: esr_o2o

@@ -112,7 +112,7 @@ def main(cfg: DictConfig) -> None:
             load_pretrained=pretrained.load,
             logger=logger,
             show_progress=settings.progress,
-            shared=shared_pretraining(config, threads),
+            shared=shared_pretraining(config, threads, str(device)),  # auto: the device it resolved to
             process_started=started,
             device=device,
         )

@@ -49,3 +49,11 @@ def test_a_share_is_folder_and_key_and_only_where_asked():
     assert share.folder.parent.as_posix() == "/tmp/shared" and share.folder.name == pretraining_key(config, 1)
     assert shared_pretraining(composed(), threads=1) is None
     assert shared_pretraining(composed("shared_pretraining=/tmp/s", "pretrained=p.pt"), threads=1) is None
+
+
+def test_device_auto_shares_with_the_device_it_resolved_to_and_no_other():
+    config = composed("shared_pretraining=/tmp/shared", "device=auto")
+    cpu = composed("shared_pretraining=/tmp/shared", "device=cpu")
+    assert shared_pretraining(config, 1, "cpu").folder == shared_pretraining(cpu, 1, "cpu").folder
+    assert shared_pretraining(config, 1, "cuda:0").folder != shared_pretraining(config, 1, "cpu").folder
+    assert pretraining_key(cpu, 1, "cpu") == pretraining_key(cpu, 1)  # stored runs' keys (device=cpu) unchanged

@@ -67,18 +67,21 @@ def pretrained_identity(config: Mapping) -> dict:
     return {"env": pretraining_env_settings(config["env"]), "algo": algo, "network": config["network"]}
 
 
-def pretraining_key(config: Mapping, threads: int | None) -> str:
-    """A hash of every setting that shapes pre-training (``threads``: the run's intra-op threads)."""
+def pretraining_key(config: Mapping, threads: int | None, device: str | None = None) -> str:
+    """A hash of every setting that shapes pre-training (``threads``: the run's intra-op threads; ``device``:
+    the one ``device=auto`` resolved to, so runs that trained on different devices do not share)."""
     kept = {k: v for k, v in config.items() if k not in _NOT_PRETRAINING}
     kept["algo"] = pretraining_algo_settings(config["algo"])
     kept["env"] = pretraining_env_settings(config["env"])
     kept["threads"] = threads
+    if device is not None:
+        kept["device"] = device
     return sha256(json.dumps(kept, sort_keys=True, default=str).encode())[:16]
 
 
-def shared_pretraining(config: Mapping, threads: int | None) -> SharedPretraining | None:
+def shared_pretraining(config: Mapping, threads: int | None, device: str | None = None) -> SharedPretraining | None:
     """The run's share, or ``None`` where it shares nothing (no folder set, or ``pretrained=PATH``)."""
     root = config.get("shared_pretraining")
     if not root or config.get("pretrained"):
         return None
-    return SharedPretraining(Path(root) / pretraining_key(config, threads))
+    return SharedPretraining(Path(root) / pretraining_key(config, threads, device))

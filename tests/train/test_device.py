@@ -126,27 +126,39 @@ def _saved_tensors(folder):
     return found
 
 
-def _round_trip(agent, fresh, tmp_path):
-    """Checkpoint and ``pretrained.pt`` of ``agent`` (a few updates in), loaded into ``fresh``."""
+def _round_trip(agent, fresh, tmp_path) -> list[torch.Tensor]:
+    """Checkpoint and ``pretrained.pt`` of ``agent`` (a few updates in) written to ``tmp_path`` and the
+    checkpoint loaded into ``fresh``; the tensors the files hold."""
     for _ in range(2):
         agent.update(transitions(device=next(agent.loss.parameters()).device))
     state = {"modules": agent.state_modules(), "optimizers": agent.state_optimizers(), "progress": {"step": 2}}
     save_checkpoint(tmp_path, state)
-    statistics = {"dataset_id": "d", "obs_mean": torch.zeros(OBS), "obs_std": torch.ones(OBS)}
-    save_pretrained(tmp_path / "pretrained.pt", agent.state_modules(), identity={"x": 1}, **statistics)
-    saved = _saved_tensors(tmp_path)
-    assert saved and all(tensor.device == HOST for tensor in saved)
+    save_pretrained(tmp_path / "pretrained.pt", agent.state_modules(), identity={"x": 1}, **STATISTICS)
     load_checkpoint(
         latest_checkpoint(tmp_path), {"modules": fresh.state_modules(), "optimizers": fresh.state_optimizers()}
     )
-    for mine, theirs in zip(agent.loss.parameters(), fresh.loss.parameters(), strict=True):
-        assert torch.equal(mine.cpu(), theirs.cpu()) and theirs.device == next(fresh.loss.parameters()).device
-    load_pretrained(tmp_path / "pretrained.pt", fresh.state_modules(), identity={"x": 1}, **statistics)
+    return _saved_tensors(tmp_path)
+
+
+STATISTICS = {"dataset_id": "d", "obs_mean": torch.zeros(OBS), "obs_std": torch.ones(OBS)}
+
+
+def _same_parameters(agent, fresh) -> bool:
+    """``fresh`` holds ``agent``'s parameters, each on ``fresh``'s own device."""
+    home = next(fresh.loss.parameters()).device
+    pairs = list(zip(agent.loss.parameters(), fresh.loss.parameters(), strict=True))
+    return all(torch.equal(mine.cpu(), theirs.cpu()) and theirs.device == home for mine, theirs in pairs)
 
 
 def test_checkpoints_and_pretrained_hold_cpu_tensors_and_load_into_the_runs_objects(tmp_path):
     agent, fresh = build("esr"), build("esr")
-    _round_trip(agent, fresh, tmp_path)
+    saved = _round_trip(agent, fresh, tmp_path)
+    assert saved and all(tensor.device == HOST for tensor in saved)
+    assert _same_parameters(agent, fresh)
+    again = build("esr")
+    assert not _same_parameters(agent, again)  # another initialisation: loading is what made them equal
+    load_pretrained(tmp_path / "pretrained.pt", again.state_modules(), identity={"x": 1}, **STATISTICS)
+    assert _same_parameters(agent, again)
 
 
 def test_a_gpus_rng_state_loads_without_cuda():
@@ -203,7 +215,10 @@ def test_every_learner_trains_on_cuda(name):
 
 @pytest.mark.cuda
 def test_a_gpu_checkpoint_holds_cpu_tensors_and_resumes_on_a_cpu(tmp_path):
-    _round_trip(build("esr", CUDA), build("esr"), tmp_path)
+    agent, fresh = build("esr", CUDA), build("esr")
+    saved = _round_trip(agent, fresh, tmp_path)
+    assert saved and all(tensor.device == HOST for tensor in saved)
+    assert _same_parameters(agent, fresh) and not next(fresh.loss.parameters()).is_cuda
 
 
 @pytest.mark.cuda

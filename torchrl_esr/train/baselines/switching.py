@@ -34,14 +34,12 @@ def copy_params(target_loss, source_loss, names: tuple[str, ...]) -> None:
         getattr(target_loss, name).data.update_(getattr(source_loss, name).data)
 
 
-class PEXAgent(BaselineAgent):
-    """PEX: offline IQL, then the policy set {frozen pi_0, new pi_1} (docs/method.md section 5)."""
-
-    name = "pex"
+class IQLPretrainedAgent(BaselineAgent):
+    """An agent that pre-trains with IQL and keeps its settings and sizes for the loss it builds at the switch."""
 
     def __init__(
         self,
-        algo: PEXConfig,
+        algo: PEXConfig | PROTOConfig,
         network: NetworkConfig,
         obs_dim: int,
         action_dim: int,
@@ -52,6 +50,15 @@ class PEXAgent(BaselineAgent):
         loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
         super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
         self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
+
+
+class PEXAgent(IQLPretrainedAgent):
+    """PEX: offline IQL, then the policy set {frozen pi_0, new pi_1} (docs/method.md section 5)."""
+
+    name = "pex"
+
+    def __init__(self, algo: PEXConfig, network: NetworkConfig, obs_dim: int, action_dim: int, **kwargs):
+        super().__init__(algo, network, obs_dim, action_dim, **kwargs)
         self.offline_actor: nn.Module | None = None
 
     def start_finetuning(self) -> None:
@@ -70,7 +77,7 @@ class PEXAgent(BaselineAgent):
         return {"loss": self.loss, "offline_actor": self.offline_actor}
 
 
-class PROTOAgent(BaselineAgent):
+class PROTOAgent(IQLPretrainedAgent):
     """PROTO: offline IQL, then :class:`PROTOLoss` from the IQL actor and critics, ``tau_on`` annealed.
 
     The online-update count that drives the schedule is a buffer of the online loss
@@ -79,19 +86,8 @@ class PROTOAgent(BaselineAgent):
 
     name = "proto"
 
-    def __init__(
-        self,
-        algo: PROTOConfig,
-        network: NetworkConfig,
-        obs_dim: int,
-        action_dim: int,
-        *,
-        compile: bool = False,
-        device: torch.device = HOST,
-    ):
-        loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
-        super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
-        self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
+    def __init__(self, algo: PROTOConfig, network: NetworkConfig, obs_dim: int, action_dim: int, **kwargs):
+        super().__init__(algo, network, obs_dim, action_dim, **kwargs)
         self.schedule = LinearAnneal(algo.tau_on_start, algo.tau_on_end, algo.tau_on_steps)
         self.online = False
 

@@ -6,19 +6,15 @@ phases; PEX: a policy swap at the switch); the rest are ``slow``.
 """
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from recipe_run import run_recipe
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.report import read_scalars
 
-REPO = Path(__file__).resolve().parents[2]
 DATASET = "esr-demo/reacher-top_left/medium-replay-v0"
 TINY = ["env=reacher", "scale=tiny", "progress=false", "threads=1"]  # seconds per run
 FAST = ("sac", "iql", "pex")
@@ -52,19 +48,6 @@ def minari_root(tmp_path_factory):
     transitions = random_transitions("reacher", "top_left", episodes=1)
     write_dataset(DATASET, transitions, root=root)
     return root
-
-
-def run_recipe(*overrides, timeout=300):
-    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
-    result = subprocess.run(
-        [sys.executable, "recipes/esr_o2o.py", *overrides],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    assert result.returncode == 0, result.stderr[-4000:]
 
 
 @pytest.mark.parametrize("algo", [a if a in FAST else pytest.param(a, marks=pytest.mark.slow) for a in ALGOS])

@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 import pytest
 from recipe_config import settings
+from recipe_run import run_recipe
 
 from torchrl_esr.data import DatasetError, write_dataset
 from torchrl_esr.data.collect import TD3Settings, random_transitions
@@ -32,21 +33,6 @@ def minari_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
     write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
     return root
-
-
-def run_recipe(*overrides, timeout=300, check=True):
-    env = {**os.environ, "MUJOCO_GL": "disable", "RL_WARNINGS": "False"}
-    result = subprocess.run(
-        [sys.executable, "recipes/esr_o2o.py", *overrides],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    if check:
-        assert result.returncode == 0, result.stderr[-4000:]
-    return result
 
 
 def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_path):

@@ -14,6 +14,7 @@ _EXPORTS = {
     "RunConfig": "torchrl_esr.config.schema",
     "check_config": "torchrl_esr.config.checks",
     "check_pretrained_file": "torchrl_esr.config.checks",
+    "check_seeds": "torchrl_esr.config.checks",
     "plain_config": "torchrl_esr.config.schema",
     "run_settings": "torchrl_esr.config.schema",
 }

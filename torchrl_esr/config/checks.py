@@ -246,6 +246,16 @@ def check_config(settings: RunConfig) -> None:
     check_warmup(settings)
 
 
+def check_seeds(seeds: list[int]) -> None:
+    """``seeds=[...]`` lists distinct seeds, one run folder each (``<run folder>/seed=<s>``)."""
+    repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
+    if repeated:
+        raise ConfigError(
+            f"seeds={list(seeds)} lists seed {repeated[0]} more than once; each seed is one run (one folder). "
+            "Fix: list each seed once."
+        )
+
+
 def check_pretrained_file(path: str) -> None:
     """``pretrained=`` names a folder that exists (the recipe asks it of a run that is not resuming, which
     needs its own checkpoints only); whether it fits the run is checked once the learner is built."""

@@ -472,6 +472,9 @@ class RunConfig:
     """paper scale only: offline budgets per algorithm (``scale/paper.yaml``)"""
     seed: int = MISSING
     """the run seed (networks, sampling, collection of online data)"""
+    seeds: list[int] | None = setting(None, phase=Phase.run, resumable=True)
+    """train these seeds in one process (``seeds=[0,1,2]``): one ordinary run per seed, in ``<run folder>/seed=<s>``,
+    their ESR updates fused into one call (``docs/speed.md``); ``null``: the one run of ``seed``"""
     device: str = setting(MISSING, resumable=True)
     """where the learner trains: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (CUDA if there, else CPU); the
     envs stay on the CPU; a run resumes on another device"""

@@ -30,6 +30,7 @@ from torchrl_esr.errors import ConfigError
 if TYPE_CHECKING:
     from torchrl_esr.config.schema import RunConfig
     from torchrl_esr.runs.run_dir import RunDirectory
+    from torchrl_esr.train.run import PackedRuns
 
 __all__ = ["StopNotice", "check_group_choices", "hydra_error_message", "recipe_help", "run_command", "typed_settings"]
 
@@ -295,13 +296,15 @@ class StopNotice:
     before the run began (nothing to resume) goes on as ``KeyboardInterrupt``.
     """
 
-    def __init__(self, run: RunDirectory, *, script: str | None = None):
+    def __init__(self, run: RunDirectory | PackedRuns, *, script: str | None = None):
         self.run, self.given = run, False
         self.script = script or sys.argv[0]  # the recipe as the user typed it: the command works where they are
 
     @property
     def resume_command(self) -> str:
-        return f"python {self.script} run_dir={Path(self.run.path).absolute()} resume=true"
+        seeds = getattr(self.run, "seeds", None)  # a pack (PackedRuns): its folder and its seeds
+        packed = f" seeds=[{','.join(map(str, seeds))}]" if seeds else ""
+        return f"python {self.script} run_dir={Path(self.run.path).absolute()}{packed} resume=true"
 
     def __call__(self, why: str) -> None:
         if self.given or not self.run.begun:

@@ -114,6 +114,8 @@ class ESRAgent(LossAgent):
     """
 
     name = "esr"
+    fusable = True
+    """its update is its loss terms on noise drawn first: a pack of seeds fuses it (``train/packing.py``)"""
 
     def __init__(
         self,
@@ -130,7 +132,7 @@ class ESRAgent(LossAgent):
         loss.make_value_estimator(gamma=gamma)
         self.switch = Switch() if switch is None else switch
         super().__init__(loss, networks.actor, lr=lr, tau=tau)
-        self._terms = self._compiled_terms() if compile else self._loss_terms
+        self._terms = self._compiled_terms() if compile else self.loss_terms
         self.networks = networks
 
     @classmethod
@@ -200,32 +202,42 @@ class ESRAgent(LossAgent):
         descend(value, self.optimizer)  # parameters without a gradient are left alone by Adam
 
     def _compiled_terms(self):
-        """:meth:`_loss_terms` under ``torch.compile``; on CUDA its forward and backward graphs are
+        """:meth:`loss_terms` under ``torch.compile``; on CUDA its forward and backward graphs are
         replayed as CUDA graphs (``mode="reduce-overhead"``, ``docs/speed.md``)."""
         cuda = next(self.loss.parameters()).is_cuda
-        return torch.compile(self._loss_terms, mode="reduce-overhead" if cuda else None)
+        return torch.compile(self.loss_terms, mode="reduce-overhead" if cuda else None)
 
-    def _loss_terms(self, batch: TensorDictBase, noise: torch.Tensor | None, diagnostics: bool) -> dict:
+    def loss_terms(self, batch: TensorDictBase, noise: torch.Tensor | None, diagnostics: bool) -> dict:
         """The loss's terms and their sum (``"total"``): the part of the update that ``compile`` compiles."""
         values = self.loss.terms(batch, noise=noise, diagnostics=diagnostics)
         return {**values, "total": total_loss(values)}
 
-    def _gradient_step(self, batch: TensorDictBase, diagnostics: bool = True) -> TensorDictBase | None:
-        noise = self.loss.action_noise(batch)  # drawn eagerly: a compiled step draws eager's numbers
+    def _gradient_step(
+        self, batch: TensorDictBase, diagnostics: bool = True, noise: torch.Tensor | None = None
+    ) -> TensorDictBase | None:
+        if noise is None:
+            noise = self.loss.action_noise(batch)  # drawn eagerly: a compiled step draws eager's numbers
         values = self._terms(batch, noise, diagnostics)
         self._descend(values.pop("total"))
         return TensorDict(values, batch_size=[]).detach() if diagnostics else None
 
-    def update(self, batch: TensorDictBase, *, diagnostics: bool = True) -> TensorDictBase | None:
+    def update(
+        self, batch: TensorDictBase, *, diagnostics: bool = True, noise: torch.Tensor | None = None
+    ) -> TensorDictBase | None:
         """One gradient step on the sum of the losses and the target update.
 
         Returns the detached losses and diagnostics, or ``None`` without ``diagnostics`` (the hot
-        path: the loss then computes no diagnostics, and nothing is read back).
+        path: the loss then computes no diagnostics, and nothing is read back). ``noise``: the action
+        noise of the step (:meth:`~torchrl_esr.objectives.ESRLoss.action_noise`; ``None``: drawn here).
         """
-        metrics = self._gradient_step(batch, diagnostics)
+        metrics = self._gradient_step(batch, diagnostics, noise)
+        self.finish_update()
+        return metrics
+
+    def finish_update(self) -> None:
+        """What follows the gradient step: the target update and a variant's :meth:`after_update`."""
         self.target_updater.step()
         self.after_update()
-        return metrics
 
     def after_update(self) -> None:
         """Hook: a variant's step after every update and its target update (the paper's method has none)."""
@@ -252,9 +264,16 @@ class SequentialUpdates:
     subclass: one step per network in the order psi, Q heads, actor and temperature, each loss computed after
     the previous step, instead of one step on the sum; eager only, and its metrics come with every update.
     :func:`esr_agent_class` puts it in front of the agent class the settings pick (``algo.sequential_updates``).
+    Each loss draws its own action noise, so a pack of seeds makes these updates one by one.
     """
 
-    def _gradient_step(self, batch: TensorDictBase, diagnostics: bool = True) -> TensorDictBase:
+    fusable = False
+
+    def _gradient_step(
+        self, batch: TensorDictBase, diagnostics: bool = True, noise: torch.Tensor | None = None
+    ) -> TensorDictBase:
+        if noise is not None:
+            raise ValueError("The authors' gradient step draws the action noise in each loss; pass no noise.")
         loss = self.loss
         loss_sr = sr_error = torch.zeros((), device=loss.log_alpha.device)
         if not loss.sr_frozen:
@@ -332,6 +351,11 @@ class ESRPEXAgent(ESRAgent):
 
     def _loss_options(self) -> dict:
         return {"inv_temperature": self.inv_temperature}
+
+    @property
+    def fusable(self) -> bool:
+        """Pre-training's update is ESR's; online the TD targets draw pi_0's actions and the choice themselves."""
+        return not self.loss.expanded
 
     @property
     def warmup_policy(self) -> TensorDictModuleBase:

@@ -35,7 +35,16 @@ if TYPE_CHECKING:
     from torchrl_esr.data import OfflineDataset
     from torchrl_esr.train.agent import Agent
 
-__all__ = ["PretrainedIO", "exit_on_user_error", "open_run", "pretrained_io", "run_dataset", "run_threads"]
+__all__ = [
+    "PackedRuns",
+    "PretrainedIO",
+    "exit_on_user_error",
+    "open_run",
+    "open_seed_runs",
+    "pretrained_io",
+    "run_dataset",
+    "run_threads",
+]
 
 USER_ERROR_STATUS = 2  # the exit status of a command stopped by a setting or dataset to fix
 
@@ -111,6 +120,59 @@ def open_run(config: dict) -> RunDirectory:
         overrides=given,
         rules=resume_rules(),
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class PackedRuns:
+    """The runs of ``seeds=[...]``: one ordinary run per seed, ``path/seed=<s>``."""
+
+    path: Path
+    seeds: tuple[int, ...]
+    runs: tuple[RunDirectory, ...]
+
+    @property
+    def begun(self) -> bool:
+        """Some seed's run is recorded: a stop now leaves the pack to resume."""
+        return any(run.begun for run in self.runs)
+
+
+def open_seed_runs(config: dict) -> PackedRuns:
+    """Claim the run folders of ``config["seeds"]``: ``<folder>/seed=<s>`` under the folder :func:`open_run`
+    would claim (``run_dir``, or the grid point's), each opened as that seed's own run would be. Its
+    ``config.yaml`` holds ``seed: s`` (and ``seeds: null``), its ``overrides.yaml`` the command line with
+    ``seed=<s>`` and its own ``run_dir`` for ``seeds=``, so it reads, resumes and reports as a separate run.
+    A folder that cannot be claimed releases those claimed before it.
+    """
+    hydra, in_grid = _hydra()
+    base = hydra.runtime.cwd if hydra is not None else os.getcwd()
+    folder = Path(hydra.runtime.output_dir if in_grid else config["run_dir"])
+    folder = folder if folder.is_absolute() else Path(base) / folder
+    given = absolute_overrides(hydra.overrides.task, config, base) if hydra is not None else None
+    seeds = tuple(config["seeds"])
+    runs: list[RunDirectory] = []
+    try:
+        for seed in seeds:
+            run_dir = folder / f"seed={seed}"
+            seed_config = {**config, "seed": seed, "seeds": None, "run_dir": str(run_dir)}
+            seed_config.update(absolute_paths(seed_config, base))
+            overrides = None if given is None else _seed_overrides(given, seed, run_dir)
+            runs.append(
+                RunDirectory.open(
+                    run_dir, seed_config, resume=config.get("resume"), in_grid=in_grid, overrides=overrides,
+                    rules=resume_rules(),
+                )
+            )  # fmt: skip
+    except BaseException:
+        for run in runs:
+            run.close()
+        raise
+    return PackedRuns(folder, seeds, tuple(runs))
+
+
+def _seed_overrides(given: list[str], seed: int, run_dir: Path) -> list[str]:
+    """A pack's command line as the seed's own run would have it: ``seed=<s>`` and its ``run_dir`` for ``seeds=``."""
+    kept = [o for o in given if o.partition("=")[0].lstrip("+~") not in ("seeds", "seed", "run_dir")]
+    return [*kept, f"seed={seed}", f"run_dir={run_dir}"]
 
 
 def run_dataset(dataset: OfflineDataset, settings: RunConfig) -> OfflineDataset:

@@ -1,0 +1,89 @@
+"""``seeds=[...]``: a pack of seeds in one process writes the run folders separate runs write, with their
+numbers (to float rounding: the fused update adds in another order), and a killed pack resumes."""
+
+import json
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+from recipe_run import run_recipe, start_recipe
+
+from torchrl_esr.data import write_dataset
+from torchrl_esr.data.collect import random_transitions
+from torchrl_esr.report import read_scalars
+from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
+
+TINY = ["env=reacher", "scale=tiny", "progress=false", "threads=1"]
+LOSSES = ("offline/loss_sr", "offline/loss_qvalue", "offline/loss_actor", "online/loss_qvalue", "online/loss_actor")
+
+
+@pytest.fixture(scope="module")
+def minari_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("minari")
+    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
+    return root
+
+
+def assert_same_numbers(run, expected, *, rtol=1e-4):
+    """The two runs' evaluations, training returns and logged losses agree to ``rtol``."""
+    a, b = json.loads((expected / "summary.json").read_text()), json.loads((run / "summary.json").read_text())
+    for phase in ("offline", "online"):
+        assert [s for s, _ in a[phase]["evals"]] == [s for s, _ in b[phase]["evals"]]
+        np.testing.assert_allclose(
+            [m["return"] for _, m in b[phase]["evals"]], [m["return"] for _, m in a[phase]["evals"]], rtol=rtol
+        )
+    scalars_a, scalars_b = read_scalars(expected / "logs"), read_scalars(run / "logs")
+    for name in (*LOSSES, "online/train_return"):
+        np.testing.assert_allclose(scalars_b[name], scalars_a[name], rtol=rtol, atol=1e-6, err_msg=name)
+
+
+def test_a_pack_writes_the_folders_and_numbers_of_separate_seed_runs(minari_root, tmp_path):
+    run_recipe(*TINY, f"dataset.root={minari_root}", "seeds=[0,1]", f"run_dir={tmp_path / 'pack'}")
+    run_recipe(*TINY, f"dataset.root={minari_root}", "seed=1", f"run_dir={tmp_path / 'alone'}")
+
+    assert sorted(p.name for p in (tmp_path / "pack").iterdir()) == ["seed=0", "seed=1"]
+    packed, alone = tmp_path / "pack" / "seed=1", tmp_path / "alone"
+    assert sorted(p.name for p in packed.iterdir()) == sorted(p.name for p in alone.iterdir())
+    config_packed, config_alone = (yaml.safe_load((d / "config.yaml").read_text()) for d in (packed, alone))
+    assert config_packed.pop("run_dir") == str(packed) and config_alone.pop("run_dir") == str(alone)
+    assert config_packed == config_alone and config_packed["seed"] == 1 and config_packed["seeds"] is None
+    overrides = yaml.safe_load((packed / "overrides.yaml").read_text())
+    assert "seed=1" in overrides and f"run_dir={packed}" in overrides and not any("seeds" in o for o in overrides)
+    assert_same_numbers(packed, alone)
+    # seed 0 is its own run, not a copy of seed 1
+    other = read_scalars(tmp_path / "pack" / "seed=0" / "logs")["offline/loss_qvalue"]
+    assert not np.allclose(other, read_scalars(packed / "logs")["offline/loss_qvalue"])
+
+
+@pytest.mark.slow  # three packs of two seeds: make test-slow
+def test_a_killed_pack_resumes_to_the_numbers_of_an_uninterrupted_pack(minari_root, tmp_path):
+    common = [
+        *TINY, f"dataset.root={minari_root}", "seeds=[0,1]", "pretrain.steps=300", "pretrain.checkpoint_every=100",
+        "finetune.frames=2000", "finetune.eval_every=1000",
+    ]  # fmt: skip
+    run_recipe(*common, f"run_dir={tmp_path / 'straight'}")
+
+    killed = tmp_path / "killed"
+    process = start_recipe(*common, f"run_dir={killed}")
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        last = latest_checkpoint(killed / "seed=1") if (killed / "seed=1").exists() else None
+        if last is not None and read_progress(last)["offline_step"] >= 100:
+            break
+        assert process.poll() is None, "the pack ended before it could be killed"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not (killed / "seed=0" / "summary.json").exists()
+    run_recipe(f"run_dir={killed}", "seeds=[0,1]", "resume=true", "progress=false")
+
+    for seed in (0, 1):
+        assert_same_numbers(killed / f"seed={seed}", tmp_path / "straight" / f"seed={seed}", rtol=1e-5)
+
+
+def test_a_seed_listed_twice_is_refused_before_any_folder_is_made(tmp_path):
+    result = run_recipe("scale=tiny", "seeds=[0,1,0]", f"run_dir={tmp_path / 'pack'}", check=False)
+    assert result.returncode == 2 and "lists seed 0 more than once" in result.stderr, result.stderr[-2000:]
+    assert not (tmp_path / "pack").exists()

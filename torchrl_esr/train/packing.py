@@ -84,7 +84,7 @@ class Lockstep:
             self._install(slot)
             try:
                 outcomes[slot] = (True, body())
-            except BaseException as error:  # noqa: BLE001 - handed to the caller, which re-raises it
+            except BaseException as error:
                 outcomes[slot] = (False, error)
             finally:
                 with self._turn_changed:
@@ -142,7 +142,7 @@ class Lockstep:
         requests = [self._waiting.pop(s) for s in slots]
         try:
             results = self.make_updates(requests)
-        except BaseException as error:  # noqa: BLE001 - every waiting body raises it
+        except BaseException as error:
             results = [error] * len(slots)
         self._results.update(zip(slots, results))
 

@@ -10,10 +10,10 @@ from torchrl_esr.config.schema import ALGO_SCHEMAS, ESRConfig, RunConfig
 
 def test_the_derived_lists_are_those_once_kept_by_hand():
     # the lists as runs/run_dir.py and train/pretraining_identity.py kept them (main at a39dea4)
-    # device joined them with issue 44: a run resumes on another device
+    # device and seeds joined them with issue 44: a run resumes on another device, a pack's runs resume alone
     assert schema.resumable_settings() == {
         "resume", "progress", "threads", "logger", "run_dir", "shared_pretraining", "experiment_name", "algo_schema",
-        "device",
+        "device", "seeds",
     }  # fmt: skip
     assert {
         "algo.reset_alpha": False,

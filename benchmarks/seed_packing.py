@@ -1,0 +1,177 @@
+"""What packing k seeds into one process costs per update, against the k seeds' separate updates, as ratios.
+
+    MUJOCO_GL=disable python benchmarks/seed_packing.py [--quick] [--seeds 4] [--threads 1] [--device cpu|cuda]
+        [--cases small paper_walker] [--rounds 7] [--out DIR]
+
+For each case (``update_throughput.py``'s sizes, batch 256) and phase (pre-training; fine-tuning with psi
+frozen), it times side by side, in rounds whose order alternates, ``k`` ESR learners of different seeds:
+
+- ``separate``: each learner's own ``update`` on its own batch, one after another (what k runs do);
+- ``packed``: the same k updates as a pack makes them (``train/packing.py``): each seed's action noise drawn,
+  then one fused call (the seeds' loss terms ``vmap``-ped over their stacked parameters, one backward).
+
+Reported per round: process time (CPU seconds of this process, all threads) and wall time per k updates;
+the ratio ``packed / separate`` is the median of the rounds' paired ratios, with their range. The target of
+issue 44 on the CPU is a process-time ratio <= 1 at k = 4 on one thread; on CUDA (unmeasured here) the
+fused call should take at most 1.5x one seed's update for k = 5 (``gpu_check.sh``). Results go to
+``<out>/seed_packing.{json,md}`` (``--out`` defaults to ``benchmarks/results/local``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import torch
+from update_throughput import CASES, RESULTS, esr_agent, make_batch, synchronize
+
+from torchrl_esr.train.packing import UpdateRequest, make_updates
+
+
+def learners(case, device: torch.device, seeds: int, *, online: bool) -> list:
+    agents = []
+    for seed in range(seeds):
+        torch.manual_seed(seed)
+        agents.append(esr_agent(case, device, online=online, compile=False))
+    return agents
+
+
+def separate(agents: list, batches: list) -> Callable[[], None]:
+    def run() -> None:
+        for agent, batch in zip(agents, batches):
+            agent.update(batch, diagnostics=False)
+
+    return run
+
+
+def packed(agents: list, batches: list) -> Callable[[], None]:
+    def run() -> None:
+        requests = [UpdateRequest(a, b, a.loss.action_noise(b), False) for a, b in zip(agents, batches)]
+        make_updates(requests)
+
+    return run
+
+
+def timed(fn: Callable[[], None], calls: int, device: torch.device) -> tuple[float, float]:
+    """(process seconds, wall seconds) per call of ``fn``."""
+    synchronize(device)
+    cpu, wall = time.process_time(), time.perf_counter()
+    for _ in range(calls):
+        fn()
+    synchronize(device)
+    return (time.process_time() - cpu) / calls, (time.perf_counter() - wall) / calls
+
+
+def measure(case, device: torch.device, *, seeds: int, online: bool, rounds: int, calls: int) -> dict:
+    agents = {kind: learners(case, device, seeds, online=online) for kind in ("separate", "packed")}
+    batches = [make_batch(case, device) for _ in range(seeds)]
+    runs = {"separate": separate(agents["separate"], batches), "packed": packed(agents["packed"], batches)}
+    for fn in runs.values():  # warm-up
+        fn(), fn()
+    samples: dict[str, list[tuple[float, float]]] = {kind: [] for kind in runs}
+    for index in range(rounds):
+        order = list(runs) if index % 2 == 0 else list(reversed(runs))
+        for kind in order:
+            samples[kind].append(timed(runs[kind], calls, device))
+    cpu_ratios = [p[0] / s[0] for p, s in zip(samples["packed"], samples["separate"])]
+    wall_ratios = [p[1] / s[1] for p, s in zip(samples["packed"], samples["separate"])]
+    return {
+        "case": case.name,
+        "phase": "online" if online else "offline",
+        "seeds": seeds,
+        "separate_ms": 1e3 * statistics.median(s[1] for s in samples["separate"]),
+        "packed_ms": 1e3 * statistics.median(s[1] for s in samples["packed"]),
+        "process_time_ratio": statistics.median(cpu_ratios),
+        "process_time_ratio_range": [min(cpu_ratios), max(cpu_ratios)],
+        "wall_ratio": statistics.median(wall_ratios),
+        "wall_ratio_range": [min(wall_ratios), max(wall_ratios)],
+    }
+
+
+def markdown(report: dict) -> str:
+    lines = [
+        f"# Seed packing: {report['seeds']} seeds' updates, packed vs separate ({report['device']}, "
+        f"{report['threads']} thread(s))",
+        "",
+        f"`{report['command']}` on {report['machine']}, torch {report['torch']}. Milliseconds per k updates "
+        "(medians of rounds); ratios are paired within each round (median [range]).",
+        "",
+        "| case | phase | separate ms | packed ms | process-time ratio | wall ratio |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in report["rows"]:
+        low, high = row["process_time_ratio_range"]
+        wlow, whigh = row["wall_ratio_range"]
+        lines.append(
+            f"| {row['case']} | {row['phase']} | {row['separate_ms']:.1f} | {row['packed_ms']:.1f} | "
+            f"{row['process_time_ratio']:.2f} [{low:.2f}, {high:.2f}] | {row['wall_ratio']:.2f} [{wlow:.2f}, {whigh:.2f}] |"
+        )
+    lines += ["", "| target | value | threshold | met |", "|---|---|---|---|"]
+    for target in report["targets"]:
+        value = "unmeasured" if target["value"] is None else f"{target['value']:.2f}"
+        lines.append(f"| {target['name']} | {value} | {target['threshold']} | {target['met']} |")
+    return "\n".join(lines) + "\n"
+
+
+def targets(rows: list[dict], device: torch.device, seeds: int, threads: int) -> list[dict]:
+    """Issue 44's CPU target where this run measures it (k = 4, one thread); the GPU one stays unmeasured here."""
+    out = []
+    if device.type == "cpu" and seeds == 4 and threads == 1:
+        for row in rows:
+            value = row["process_time_ratio"]
+            name = f"{row['case']} {row['phase']}: packed process time / 4 separate updates' (CPU, 1 thread)"
+            out.append({"name": name, "value": value, "threshold": "<= 1.0", "met": value <= 1.0})
+    out.append(
+        {"name": "5 packed seeds / 1 seed, time per update (H100)", "value": None, "threshold": "<= 1.5", "met": None}
+    )
+    return out
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--cases", nargs="+", default=["small"], choices=sorted(CASES))
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--calls", type=int, default=20, help="k-update calls per round and kind")
+    parser.add_argument("--quick", action="store_true", help="3 rounds of 5 calls")
+    parser.add_argument("--out", type=Path, default=RESULTS / "local")
+    return parser.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> dict:
+    args = parse_args(argv)
+    rounds, calls = (3, 5) if args.quick else (args.rounds, args.calls)
+    torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    rows = [
+        measure(CASES[name], device, seeds=args.seeds, online=online, rounds=rounds, calls=calls)
+        for name in args.cases
+        for online in (False, True)
+    ]
+    report = {
+        "command": "python benchmarks/seed_packing.py "
+        + " ".join(argv if argv is not None else __import__("sys").argv[1:]),
+        "machine": f"{platform.processor() or platform.machine()}, {torch.backends.cpu.get_cpu_capability()}",
+        "device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu",
+        "torch": torch.__version__,
+        "threads": args.threads,
+        "seeds": args.seeds,
+        "rows": rows,
+        "targets": targets(rows, device, args.seeds, args.threads),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "seed_packing.json").write_text(json.dumps(report, indent=1))
+    (args.out / "seed_packing.md").write_text(markdown(report))
+    print(markdown(report))
+    return report
+
+
+if __name__ == "__main__":
+    main()

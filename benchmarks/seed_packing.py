@@ -109,7 +109,8 @@ def markdown(report: dict) -> str:
         wlow, whigh = row["wall_ratio_range"]
         lines.append(
             f"| {row['case']} | {row['phase']} | {row['separate_ms']:.1f} | {row['packed_ms']:.1f} | "
-            f"{row['process_time_ratio']:.2f} [{low:.2f}, {high:.2f}] | {row['wall_ratio']:.2f} [{wlow:.2f}, {whigh:.2f}] |"
+            f"{row['process_time_ratio']:.2f} [{low:.2f}, {high:.2f}] | "
+            f"{row['wall_ratio']:.2f} [{wlow:.2f}, {whigh:.2f}] |"
         )
     lines += ["", "| target | value | threshold | met |", "|---|---|---|---|"]
     for target in report["targets"]:

@@ -40,7 +40,7 @@ def test_the_derived_lists_are_those_once_kept_by_hand():
     # "experiment" was listed too; it is a defaults group, never a key of a config
     assert schema.not_pretraining_settings() == {
         "finetune", "resume", "progress", "logger", "run_dir", "experiment_name", "shared_pretraining", "threads",
-        "algo_schema",
+        "algo_schema", "seeds",
     }  # fmt: skip
 
 

@@ -161,6 +161,19 @@ def test_a_grid_whose_swept_values_alone_are_too_long_gets_short_stable_hashed_n
         (tmp_path / name).mkdir()  # the file system takes it
 
 
+def test_a_packed_grids_seeds_are_one_value_and_name_no_folder():
+    # seeds=[3,4,5,6,7] is one value, a list: the job trains those seeds, each in <its folder>/seed=<s>, so the
+    # folder is named by the other swept keys (multirun/X/algo=a/seed=3); seeds=[0,1],[2,3] sweeps two lists.
+    def config(*task: str) -> DictConfig:
+        return OmegaConf.create({"hydra": {"sweeper": {"params": {"algo": "a,b"}}, "overrides": {"task": list(task)}}})
+
+    job = ["experiment=X", "algo=a", "seeds=[3,4,5,6,7]"]
+    keys = varied_keys(config("experiment=X", "seeds=[3,4,5,6,7]"))
+    assert keys == ["algo"] and point_dirname(job, keys) == "algo=a"
+    keys = varied_keys(config("seeds=[0,1],[2,3]"))
+    assert keys == ["algo", "seeds"] and point_dirname(["algo=a", "seeds=[0,1]"], keys) == "algo=a,seeds=[0,1]"
+
+
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_grid_point_passes_the_start_up_checks(experiment):
     # Seeds aside, every combination of the axes is composed and checked as its run would check it.

@@ -194,7 +194,8 @@ class Archived:
 def archive_finished_runs(sweep_dir: str | os.PathLike, archive: str | os.PathLike) -> Archived:
     """Add every finished run under ``sweep_dir`` that ``archive``'s pack lacks to it, and to each packed
     run the kept files its folder has gained since (never replacing one), and copy the sweep's
-    ``multirun.yaml``; runs are named by their folders relative to ``sweep_dir``."""
+    ``multirun.yaml``; runs are named by their folders relative to ``sweep_dir`` (a packed job's seeds, each a
+    run folder in the job's folder, as ``algo=esr/seed=3``)."""
     sweep_dir, archive = Path(sweep_dir), Path(archive)
     if not sweep_dir.is_dir():
         raise FileNotFoundError(f"No sweep folder at {sweep_dir}: pass the grid's hydra.sweep.dir (multirun/<name>).")

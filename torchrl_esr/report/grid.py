@@ -28,6 +28,15 @@ Every point has a status:
   config). Without ``multirun.yaml`` they are inferred from the folders found: per env, the
   product of the algorithms, levels, seeds and variants seen for it.
 
+A packed job (``seeds=[3,4,5]``: the recipe trains those seeds in one process) writes one ordinary run
+folder per seed, ``<its folder>/seed=<s>``, and nothing else in its own folder: its grid points are one
+per listed seed, each with its own status (a seed without a folder is missing), as if each seed were a
+separate point. A job's ``seeds`` (its override, else the sweep's config) stand for its seeds whatever
+``seed`` it has, so a sweep of ``seed`` beside ``seeds`` expects the seeds listed (the recipe refuses
+that combination, docs/grids.md); a sweep over lists of seeds (``seeds=[0,1],[2,3]``) expects each
+job's, and ``seeds`` is never a variant of the method. A packed job's folder that no run began in (left
+empty: the job was refused at start-up) is a failed point for each of its seeds.
+
 Group overrides name their option, and the option's ``name`` field is assumed to equal it
 (``env=reacher`` is ``env.name: reacher``, ``algo=esr`` is ``algo.name: esr``), as in
 ``recipes/config``.
@@ -38,10 +47,11 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import re
 import tempfile
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -74,6 +84,8 @@ STATUSES = ("finished", "running", "stopped", "failed", "missing")
 UNFINISHED = ("running", "stopped", "failed", "missing")  # what the same grid command still runs
 MULTIRUN_FILE = "multirun.yaml"  # Hydra's record of the sweep, in the sweep folder
 NO_DATASET = "none"  # dataset.kind of a run without offline data (torchrl_esr.data); its level is reported as this
+SEEDS_KEY = "seeds"  # a packed job's seeds (a list, or null): one run folder per seed, <job folder>/seed=<s>
+NAME_ITEM_SEP = re.compile(r",(?![^\[]*\])")  # the commas between a folder name's items, not those in [0,1]
 # Grid keys -> where they live in the resolved config; override keys that set them.
 GRID_KEYS = {"env": ("env", "name"), "algo": ("algo", "name"), "level": ("dataset", "level"), "seed": ("seed",)}
 OVERRIDE_KEYS = {
@@ -172,6 +184,12 @@ def _level_or(config: Mapping, level):
     return NO_DATASET if _lookup(config, ("dataset", "kind")) == NO_DATASET else level
 
 
+def _seeds(value) -> list[int]:
+    """A ``seeds`` value as its seeds: a list, or its override's text (``[3,4,5]``); none for null or empty."""
+    seeds = yaml.safe_load(value) if isinstance(value, str) else value
+    return [int(seed) for seed in seeds or ()]
+
+
 def _sweep_jobs(multirun: Mapping) -> tuple[list[dict[str, str]], set[str]]:
     """The jobs Hydra's basic sweeper launches for ``multirun`` (``{grid key: value}`` each), and
     the grid keys it sweeps: its ``split_arguments`` of the parsed ``hydra.sweeper.params`` and
@@ -197,18 +215,19 @@ def expected_points(multirun_file: str | os.PathLike) -> tuple[list[GridPoint], 
     """
     multirun = yaml.safe_load(Path(multirun_file).read_text()) or {}
     jobs, swept = _sweep_jobs(multirun)
-    base = {}
+    base = {SEEDS_KEY: _lookup(multirun, (SEEDS_KEY,))}
     for key, path in GRID_KEYS.items():
         value = _level_or(multirun, _lookup(multirun, path)) if key == "level" else _lookup(multirun, path)
         if value is None and any(key not in job for job in jobs):
             raise ValueError(f"{multirun_file} sets no {'.'.join(path)} and no override of it sweeps or sets it")
         base[key] = str(value)
-    variant_keys = sorted(swept - set(GRID_KEYS))
+    variant_keys = sorted(swept - set(GRID_KEYS) - {SEEDS_KEY})
     points = set()
     for job in jobs:
         values = {**base, **job}
         variant = tuple((key, values[key]) for key in variant_keys)
-        points.add(GridPoint(values["env"], values["algo"], values["level"], int(values["seed"]), variant))
+        for seed in _seeds(values[SEEDS_KEY]) or [int(values["seed"])]:  # a packed job: one point per seed
+            points.add(GridPoint(values["env"], values["algo"], values["level"], seed, variant))
     return sorted(points), variant_keys
 
 
@@ -232,13 +251,13 @@ def _inferred_points(points: Iterable[GridPoint]) -> list[GridPoint]:
 # ------------------------------------------------------------------ run folders
 def _overrides_of(run: Path) -> dict[str, str]:
     """The run's own ``overrides.yaml`` (the recipe's), else Hydra's, else its folder name (``k=v,k=v``,
-    a grid point's name; a hashed name's ``sha256-...`` item says nothing)."""
+    a grid point's name, where ``k=[0,1]`` is one item; a hashed name's ``sha256-...`` item says nothing)."""
     layout = RunLayout(run)
     files = [file for file in (layout.overrides_file, layout.hydra_dir / OVERRIDES_FILE) if file.is_file()]
     if files:
         lines = yaml.safe_load(files[0].read_text()) or []
     else:
-        lines = [item for item in run.name.split(",") if "=" in item]
+        lines = [item for item in NAME_ITEM_SEP.split(run.name) if "=" in item]
     return {
         _grid_key(o.key_or_group): o.get_value_element_as_str()
         for o in _parse_overrides(lines)
@@ -391,6 +410,16 @@ def _run_folders(root: Path, skip: Path | None) -> list[Path]:
     return found
 
 
+def _records_of(folder: Path, variant_keys: Sequence[str], defaults: Mapping | None) -> list[RunRecord]:
+    """:func:`read_run` of ``folder``; for an empty packed job's folder (no run began: the job was refused at
+    start-up) one record of its status per seed of the job's ``seeds`` (its name's, else the sweep's)."""
+    record = read_run(folder, variant_keys, defaults)
+    if record.config or any(folder.iterdir()):
+        return [record]
+    seeds = _seeds(_overrides_of(folder).get(SEEDS_KEY, _lookup(defaults or {}, (SEEDS_KEY,))))
+    return [replace(record, point=replace(record.point, seed=seed)) for seed in seeds] or [record]
+
+
 def _read_folders(
     root: Path, skip: Path | None, variant_keys: Sequence[str], defaults: Mapping | None
 ) -> tuple[list[RunRecord], list[tuple[Path, str]]]:
@@ -398,7 +427,7 @@ def _read_folders(
     found, unreadable = [], []
     for folder in _run_folders(root, skip):
         try:
-            found.append(read_run(folder, variant_keys, defaults))
+            found.extend(_records_of(folder, variant_keys, defaults))
         except (ValueError, yaml.YAMLError) as err:
             unreadable.append((folder, str(err)))
     return found, unreadable

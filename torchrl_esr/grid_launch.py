@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import subprocess
 import time
 from collections.abc import Sequence
@@ -51,6 +52,7 @@ __all__ = [
     "install_lost_job_watcher",
     "point_dirname",
     "subdir_override",
+    "swept_keys",
     "varied_keys",
 ]
 
@@ -164,6 +166,16 @@ def subdir_override(keys: Sequence[str]) -> str:
     """The Hydra override that names each job's folder by ``keys`` (:func:`point_dirname`, in the job)."""
     quoted = ",".join(f"'{key}'" for key in keys)
     return f"hydra.sweep.subdir=${{{RESOLVER}:{quoted}}}"
+
+
+def swept_keys(hydra: DictConfig) -> list[str] | None:
+    """In a grid's job (``hydra``: its Hydra config), the keys its grid sweeps, as :class:`GridLaunch` wrote
+    them into the folder-name override; ``None`` where ``hydra.sweep.subdir`` was set by hand."""
+    for line in OmegaConf.to_container(hydra.overrides.hydra):
+        match = re.fullmatch(rf"hydra\.sweep\.subdir=\$\{{{RESOLVER}:(.*)\}}", line)
+        if match:
+            return re.findall(r"'([^']*)'", match.group(1))
+    return None
 
 
 class GridLaunch(Callback):

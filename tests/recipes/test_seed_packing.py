@@ -8,11 +8,14 @@ import time
 import numpy as np
 import pytest
 import yaml
+from omegaconf import OmegaConf
 from recipe_run import run_recipe, start_recipe
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
+from torchrl_esr.grid_launch import subdir_override, swept_keys
 from torchrl_esr.report import read_scalars
+from torchrl_esr.report.grid import scan_sweep
 from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 
 TINY = ["env=reacher", "scale=tiny", "progress=false", "threads=1"]
@@ -87,3 +90,34 @@ def test_a_seed_listed_twice_is_refused_before_any_folder_is_made(tmp_path):
     result = run_recipe("scale=tiny", "seeds=[0,1,0]", f"run_dir={tmp_path / 'pack'}", check=False)
     assert result.returncode == 2 and "lists seed 0 more than once" in result.stderr, result.stderr[-2000:]
     assert not (tmp_path / "pack").exists()
+
+
+def test_a_grid_that_sweeps_seed_cannot_also_pack_seeds(tmp_path):
+    sweep = tmp_path / "sweep"
+    result = run_recipe("-m", "scale=tiny", "seed=0,1", "seeds=[0,1]", f"hydra.sweep.dir={sweep}", check=False)
+    assert result.returncode != 0
+    assert "also sweeps seed" in result.stderr and "hydra.sweeper.params.seed=0" in result.stderr
+    assert not list(sweep.glob("*/seed=*"))  # no seed's run folder was made
+
+
+@pytest.mark.slow  # a grid of two packs
+def test_a_packed_grid_writes_each_points_seed_runs_and_reports_them(minari_root, tmp_path):
+    sweep = tmp_path / "sweep"
+    run_recipe("-m", *TINY, f"dataset.root={minari_root}", "algo=esr,sac", "seeds=[0,1]", f"hydra.sweep.dir={sweep}")
+    assert sorted(str(p.parent.relative_to(sweep)) for p in sweep.glob("*/*/summary.json")) == [
+        f"algo={algo}/seed={seed}" for algo in ("esr", "sac") for seed in (0, 1)
+    ]
+    again = run_recipe("-m", *TINY, f"dataset.root={minari_root}", "algo=esr,sac", "seeds=[0,1]",
+                       f"hydra.sweep.dir={sweep}")  # fmt: skip
+    assert again.stdout.count("already finished") == 4
+    sweep_state = scan_sweep(sweep)  # what recipes/report.py reads
+    assert sweep_state.expected_from == "multirun.yaml" and not sweep_state.unexpected
+    assert {(r.point.algo, r.point.seed): r.status for r in sweep_state.records} == {
+        (algo, seed): "finished" for algo in ("esr", "sac") for seed in (0, 1)
+    }
+
+
+def test_a_job_reads_the_keys_its_grid_sweeps_from_its_folder_name_override():
+    hydra = OmegaConf.create({"overrides": {"hydra": ["hydra.launcher.n_jobs=1", subdir_override(["algo", "seed"])]}})
+    assert swept_keys(hydra) == ["algo", "seed"]
+    assert swept_keys(OmegaConf.create({"overrides": {"hydra": ["hydra.sweep.subdir=by_hand"]}})) is None

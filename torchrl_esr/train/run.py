@@ -143,7 +143,16 @@ def open_seed_runs(config: dict) -> PackedRuns:
     ``seed=<s>`` and its own ``run_dir`` for ``seeds=``, so it reads, resumes and reports as a separate run.
     A folder that cannot be claimed releases those claimed before it.
     """
+    from torchrl_esr.grid_launch import swept_keys
+
     hydra, in_grid = _hydra()
+    if in_grid and "seed" in (swept_keys(hydra) or ()):
+        listed = ",".join(map(str, config["seeds"]))
+        raise ConfigError(
+            f"seeds=[{listed}] packs each grid point's seeds into one job, but this grid also sweeps seed (the "
+            "command line or the experiment's hydra.sweeper.params), so every point would train all of them. Fix: "
+            f"sweep one seed (hydra.sweeper.params.seed={config['seeds'][0]}), or drop seeds= to run them as points."
+        )
     base = hydra.runtime.cwd if hydra is not None else os.getcwd()
     folder = Path(hydra.runtime.output_dir if in_grid else config["run_dir"])
     folder = folder if folder.is_absolute() else Path(base) / folder

@@ -45,6 +45,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from torchrl_esr.config.schema import NetworkConfig, SACConfig
 from torchrl_esr.modules import make_esr_networks, specs_from_dims
+from torchrl_esr.train.agent import AgentSpec
 from torchrl_esr.train.allocator import keep_freed_memory
 from torchrl_esr.train.baselines.online import _sac_agent
 from torchrl_esr.train.device import building_on
@@ -120,7 +121,7 @@ def sac_agent(case: Case, device: torch.device):
     cells = [case.hidden, case.hidden]
     network = NetworkConfig(actor_cells=cells, critic_cells=cells)
     with building_on(device):  # as the recipe builds it (train/builders.py, make_agent)
-        return _sac_agent(algo, network, case.observation_dim, case.action_dim, compile=False, device=device)
+        return _sac_agent(algo, AgentSpec(network, case.observation_dim, case.action_dim, device=device))
 
 
 class _MatmulRecorder(TorchDispatchMode):

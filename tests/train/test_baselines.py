@@ -20,11 +20,13 @@ from torchrl_esr.data import (
 )
 from torchrl_esr.objectives.pex import PEXPolicy
 from torchrl_esr.objectives.proto import LinearAnneal
+from torchrl_esr.train.agent import AgentSpec
 from torchrl_esr.train.baselines import BUILDERS, BalancedReplay, CalQLFinetuneBuffer
 from torchrl_esr.train.registry import AGENTS
 
 OBS, ACT = 4, 2
 NETWORK = NetworkConfig(num_members=2, sf_cells=[8], head_cells=[8], actor_cells=[8], critic_cells=[8])
+SPEC = AgentSpec(NETWORK, OBS, ACT)
 
 
 def algo_config(name: str, **overrides) -> AlgoConfig:
@@ -34,7 +36,7 @@ def algo_config(name: str, **overrides) -> AlgoConfig:
 
 def make_agent(name: str, **overrides):
     small = {"rlpd": {"num_members": 3}, "off2on": {"num_members": 2}, "wsrl": {"num_members": 3}}.get(name, {})
-    return AGENTS[name](algo_config(name, **small, **overrides), NETWORK, OBS, ACT, compile=False)
+    return AGENTS[name](algo_config(name, **small, **overrides), SPEC)
 
 
 def batch(n: int = 16, **extra) -> TensorDict:
@@ -120,7 +122,7 @@ def test_every_baseline_is_registered_with_its_config():
 
 # ---------------------------------------------------------------------------- no pre-training
 def test_sac_and_rlpd_skip_pretraining_and_rlpd_has_layer_norm_critics_and_symmetric_data():
-    sac, rlpd = make_agent("sac"), AGENTS["rlpd"](algo_config("rlpd"), NETWORK, OBS, ACT, compile=False)
+    sac, rlpd = make_agent("sac"), AGENTS["rlpd"](algo_config("rlpd"), SPEC)
     assert sac.pretrains is False and rlpd.pretrains is False
     assert algo_config("sac").finetune_data is FinetuneMode.online and algo_config("sac").random_frames == 5000
     assert algo_config("rlpd").finetune_data is FinetuneMode.symmetric

@@ -23,6 +23,7 @@ from torchrl_esr.runs.checkpoint import latest_checkpoint, load_checkpoint, save
 from torchrl_esr.runs.pretrained import load_pretrained, save_pretrained
 from torchrl_esr.runs.run_dir import RunDirectory
 from torchrl_esr.runs.sealed import PortableRNGState
+from torchrl_esr.train.agent import AgentSpec
 from torchrl_esr.train.device import HOST, OnDevice, building_on, on_device, resolve_device, to_device
 from torchrl_esr.train.registry import AGENTS
 from torchrl_esr.train.run import resume_rules
@@ -55,7 +56,7 @@ def build(name: str, device: torch.device = HOST):
     """The learner of ``algo=name`` as :func:`~torchrl_esr.train.builders.make_agent` builds it, on ``device``."""
     algo = algo_settings(name)
     with building_on(device):
-        return AGENTS[algo.agent or algo.name](algo, NETWORK, OBS, ACT, compile=False, device=device)
+        return AGENTS[algo.agent or algo.name](algo, AgentSpec(NETWORK, OBS, ACT, device=device))
 
 
 def transitions(n: int = 16, device: torch.device = HOST) -> TensorDict:
@@ -230,7 +231,7 @@ def test_the_cuda_graph_update_equals_the_eager_one_on_the_same_batches(online):
     eager = build("esr", CUDA)
     algo = algo_settings("esr")
     with building_on(CUDA):
-        graphed = AGENTS["esr"](algo, NETWORK, OBS, ACT, compile=True, device=CUDA)
+        graphed = AGENTS["esr"](algo, AgentSpec(NETWORK, OBS, ACT, compile=True, device=CUDA))
     graphed.loss.load_state_dict(eager.loss.state_dict())
     if online:
         eager.start_finetuning()

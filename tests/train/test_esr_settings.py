@@ -11,6 +11,7 @@ from torchrl_esr.config.roles import Part, setting
 from torchrl_esr.config.schema import ESRConfig
 from torchrl_esr.modules import make_esr_networks
 from torchrl_esr.objectives import ESRLoss, ESRVariant
+from torchrl_esr.train.agent import AgentSpec
 from torchrl_esr.train.esr_agent import (
     ESRAgent,
     ESRPEXAgent,
@@ -53,9 +54,9 @@ def test_a_new_loss_option_in_the_schema_reaches_the_loss_with_no_line_in_the_ag
 
     run = tiny("esr")
     algo = WithOption(**dataclasses.asdict(run.algo))
-    agent = ESRAgent.from_settings(algo, run.network, 3, 2)
+    agent = ESRAgent.from_settings(algo, AgentSpec(run.network, 3, 2))
     assert agent.loss.loss_function == "smooth_l1"
-    assert ESRAgent.from_settings(run.algo, run.network, 3, 2).loss.loss_function == "l2"
+    assert ESRAgent.from_settings(run.algo, AgentSpec(run.network, 3, 2)).loss.loss_function == "l2"
 
 
 def test_the_settings_reach_the_networks_the_loss_the_variant_and_the_switch():
@@ -63,7 +64,7 @@ def test_the_settings_reach_the_networks_the_loss_the_variant_and_the_switch():
         "esr_author", "algo.num_members=3", "algo.bc_coef=0.25", "algo.alpha_init=0.5", "algo.fixed_alpha=true",
         "algo.sr_grad_from_q=true", "algo.backup_entropy=false", "algo.reset_alpha=true",
     )  # fmt: skip
-    agent = ESRAgent.from_settings(run.algo, run.network, 3, 2)
+    agent = ESRAgent.from_settings(run.algo, AgentSpec(run.network, 3, 2))
     loss = agent.loss
     assert loss.qvalue_network.num_members == 3 and loss.sf_network.num_members == 3
     assert (loss.bc_coef, loss.sr_grad_from_q, loss.backup_entropy) == (0.25, True, False)

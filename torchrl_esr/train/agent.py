@@ -8,6 +8,7 @@ name what a checkpoint must hold. ESR-O2O's learner is :mod:`torchrl_esr.train.e
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import torch
@@ -17,7 +18,8 @@ from torch import nn
 from torchrl.objectives import LossModule
 from torchrl.objectives.utils import TargetNetUpdater
 
-from torchrl_esr.config.schema import AlgoConfig
+from torchrl_esr.config.schema import AlgoConfig, NetworkConfig
+from torchrl_esr.train.device import HOST
 
 
 class Agent(Protocol):
@@ -37,6 +39,29 @@ class Agent(Protocol):
     def state_modules(self) -> dict[str, nn.Module]: ...
 
     def state_optimizers(self) -> dict[str, torch.optim.Optimizer]: ...
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """What every agent builder takes besides its ``algo`` section: the networks' widths, the env's sizes, and
+    how and where to build.
+
+    :func:`~torchrl_esr.train.builders.make_agent` makes it once, from the settings and the task pair; a
+    builder is ``(algo, spec) -> Agent`` (:mod:`torchrl_esr.train.registry`), so an argument that every
+    builder needs is one field here.
+
+    Attributes:
+        network: the ``network`` section (the widths of the actor, critics, successor features and Q heads).
+        obs_dim, action_dim: the sizes of the env's observation and action.
+        compile: ``torch.compile`` the learner's gradient step (the ``compile`` setting).
+        device: where the networks, losses and targets live (:mod:`torchrl_esr.train.device`).
+    """
+
+    network: NetworkConfig
+    obs_dim: int
+    action_dim: int
+    compile: bool = False
+    device: torch.device = HOST
 
 
 def total_loss(metrics: TensorDictBase, *, ignore: tuple[str, ...] = ()) -> torch.Tensor:
@@ -186,4 +211,14 @@ def as_metrics(values: TensorDictBase) -> dict[str, float]:
     return {key: float(value) for key, value in values.items() if value.numel() == 1}
 
 
-__all__ = ["Agent", "LossAgent", "PolyakTargets", "adam", "as_metrics", "descend", "total_loss", "trainable_parameters"]
+__all__ = [
+    "Agent",
+    "AgentSpec",
+    "LossAgent",
+    "PolyakTargets",
+    "adam",
+    "as_metrics",
+    "descend",
+    "total_loss",
+    "trainable_parameters",
+]

@@ -25,7 +25,7 @@ from torchrl_esr.data import (
 from torchrl_esr.data.project import read_offline_dataset
 from torchrl_esr.envs import TaskPair, env_dims, make_env
 from torchrl_esr.runs.layout import RunLayout
-from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.agent import Agent, AgentSpec
 from torchrl_esr.train.device import HOST, building_on
 from torchrl_esr.train.evaluate import BatchedEvaluator, FreshEnvEvaluator
 from torchrl_esr.train.pipeline import Buffers, TaskEnvs
@@ -140,13 +140,15 @@ def make_agent(
     """Build the learner ``algo.agent`` (``null``: ``algo.name``) with sizes from the pair's env specs, on
     ``device`` (networks, losses, targets; the optimiser's state follows its parameters).
 
-    Variants of one method (the ESR ablations) share its ``agent`` and differ in settings. The builder runs
-    under ``torch.device(device)`` (:func:`~torchrl_esr.train.device.building_on`).
+    Variants of one method (the ESR ablations) share its ``agent`` and differ in settings. The builder takes
+    ``algo`` and an :class:`~torchrl_esr.train.agent.AgentSpec` of the rest, and runs under
+    ``torch.device(device)`` (:func:`~torchrl_esr.train.device.building_on`).
     """
     builder = agent_builder(algo.agent or algo.name)
     obs_dim, action_dim = env_dims(pair.family)
+    spec = AgentSpec(network, obs_dim, action_dim, compile=compile, device=device)
     with building_on(device):
-        return builder(algo, network, obs_dim, action_dim, compile=compile, device=device)
+        return builder(algo, spec)
 
 
 def make_buffers(

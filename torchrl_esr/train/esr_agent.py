@@ -18,12 +18,12 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from torchrl_esr.config.roles import Part, handed_to
-from torchrl_esr.config.schema import ESRConfig, NetworkConfig
+from torchrl_esr.config.schema import ESRConfig
 from torchrl_esr.modules import ESRNetworks, make_esr_networks, specs_from_dims
 from torchrl_esr.objectives import ESRLoss, ESRVariant, OptimisticESRLoss
 from torchrl_esr.objectives.esr_keys import esr_diagnostics
 from torchrl_esr.objectives.esr_pex import ESRPEXPolicy, PolicyExpansionESRLoss
-from torchrl_esr.train.agent import LossAgent, adam, descend, total_loss, trainable_parameters
+from torchrl_esr.train.agent import AgentSpec, LossAgent, adam, descend, total_loss, trainable_parameters
 
 
 @dataclass(frozen=True)
@@ -134,17 +134,9 @@ class ESRAgent(LossAgent):
         self.networks = networks
 
     @classmethod
-    def from_settings(
-        cls,
-        algo: ESRConfig,
-        network: NetworkConfig,
-        obs_dim: int,
-        action_dim: int,
-        *,
-        compile: bool = False,
-        device: str = "cpu",
-    ) -> ESRAgent:
-        """The learner ``algo`` (``algo/esr*.yaml``) names, :func:`esr_agent_class`'s, with ``network``'s widths.
+    def from_settings(cls, algo: ESRConfig, spec: AgentSpec) -> ESRAgent:
+        """The learner ``algo`` (``algo/esr*.yaml``) names, :func:`esr_agent_class`'s, with ``spec.network``'s
+        widths, on ``spec.device``.
 
         Each ``algo`` setting whose field hands it to a part of the learner
         (:class:`~torchrl_esr.config.roles.Part`) reaches it under its own name: the networks'
@@ -154,13 +146,14 @@ class ESRAgent(LossAgent):
         ``network.head_cells[0]`` (``esr_author``: 2, the released code's two 256-wide layers at paper scale);
         ``algo.target_entropy: auto_half`` is ``-|A|/2`` (the paper's, after RLPD), ``auto`` TorchRL's ``-|A|``.
         """
+        network = spec.network
         head_cells = network.head_cells if algo.head_layers is None else [network.head_cells[0]] * algo.head_layers
         networks = make_esr_networks(
-            *specs_from_dims(obs_dim, action_dim, device=device),
+            *specs_from_dims(spec.obs_dim, spec.action_dim, device=spec.device),
             sf_cells=network.sf_cells,
             head_cells=head_cells,
             actor_cells=network.actor_cells,
-            device=device,
+            device=spec.device,
             **handed_to(algo, Part.networks),
         )
         auto_half = algo.target_entropy == "auto_half"
@@ -170,7 +163,7 @@ class ESRAgent(LossAgent):
             lr=algo.lr,
             tau=algo.tau,
             gamma=algo.gamma,
-            compile=compile,
+            compile=spec.compile,
             variant=ESRVariant(head_inputs=networks.head_inputs, **handed_to(algo, Part.variant)),
             target_entropy="auto" if auto_half else algo.target_entropy,
             target_entropy_scale=0.5 if auto_half else 1.0,

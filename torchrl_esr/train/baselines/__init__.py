@@ -7,10 +7,10 @@
 
 from torchrl_esr.train.baselines.base import BaselineAgent
 from torchrl_esr.train.baselines.calql import CalQLAgent, CalQLFinetuneBuffer, WithMCReturn, _calql_agent
-from torchrl_esr.train.baselines.off2on import BalancedReplay, Off2OnAgent, _off2on_agent
+from torchrl_esr.train.baselines.off2on import BalancedReplay, Off2OnAgent
 from torchrl_esr.train.baselines.offline import CQLAgent, TD3BCAgent, _awac_agent, _cql_agent, _iql_agent, _td3bc_agent
 from torchrl_esr.train.baselines.online import FromScratchAgent, _rlpd_agent, _sac_agent
-from torchrl_esr.train.baselines.switching import PEXAgent, PROTOAgent, _pex_agent, _proto_agent
+from torchrl_esr.train.baselines.switching import PEXAgent, PROTOAgent
 from torchrl_esr.train.baselines.wsrl import WSRLAgent, _wsrl_agent
 
 BUILDERS = {
@@ -19,9 +19,9 @@ BUILDERS = {
     "td3bc": _td3bc_agent,
     "awac": _awac_agent,
     "calql": _calql_agent,
-    "pex": _pex_agent,
-    "proto": _proto_agent,
-    "off2on": _off2on_agent,
+    "pex": PEXAgent,
+    "proto": PROTOAgent,
+    "off2on": Off2OnAgent,
     "rlpd": _rlpd_agent,
     "sac": _sac_agent,
     "wsrl": _wsrl_agent,

@@ -13,13 +13,12 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data import ImmutableDatasetWriter, TensorDictReplayBuffer, TensorStorage
 
-from torchrl_esr.config.schema import CQLConfig, NetworkConfig
+from torchrl_esr.config.schema import CQLConfig
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 from torchrl_esr.objectives.calql import CalQLLoss, discounted_returns_to_go
-from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.agent import Agent, AgentSpec
 from torchrl_esr.train.baselines.offline import CQLAgent, make_cql_loss
-from torchrl_esr.train.device import HOST
 
 MC_RETURN = "mc_return"
 
@@ -112,17 +111,9 @@ class CalQLAgent(CQLAgent):
         )
 
 
-def _calql_agent(
-    algo: CQLConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    loss = make_cql_loss(algo, network, obs_dim, action_dim, loss_class=CalQLLoss, device=device)
-    return CalQLAgent(loss, gamma=algo.gamma, lr=algo.lr, tau=algo.tau, compile=compile)
+def _calql_agent(algo: CQLConfig, spec: AgentSpec) -> Agent:
+    loss = make_cql_loss(algo, spec, loss_class=CalQLLoss)
+    return CalQLAgent(loss, gamma=algo.gamma, lr=algo.lr, tau=algo.tau, compile=spec.compile)
 
 
 __all__ = ["CalQLAgent", "CalQLFinetuneBuffer", "WithMCReturn"]

@@ -1,9 +1,10 @@
-"""Critic, value and deterministic-actor networks of the baselines, sized by the ``network:`` section.
+"""Critic, value and actor networks of the baselines, sized by an
+:class:`~torchrl_esr.train.agent.AgentSpec` (its ``network`` section and the env's sizes).
 
 Widths: actors use ``network.actor_cells``; critics, value functions and the Off2On
 density-ratio network use ``network.critic_cells`` (each scale sets it to the width of one
 ESR successor-feature member, so a baseline critic is as wide as one psi_k). Each is built on
-``device``, initialised on the CPU (:func:`~torchrl_esr.train.device.built_on`).
+``spec.device``, initialised on the CPU (:func:`~torchrl_esr.train.device.built_on`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperat
 
 from torchrl_esr.modules import make_actor, specs_from_dims
 from torchrl_esr.modules.activations import FloatMaskReLU
+from torchrl_esr.train.agent import AgentSpec
 from torchrl_esr.train.device import built_on
 
 
@@ -34,31 +36,25 @@ def action_spec_on(action_dim: int, device: torch.device) -> Bounded:
     return specs_from_dims(1, action_dim, device=device)[1]
 
 
-def make_sac_actor(obs_dim: int, action_dim: int, cells: Sequence[int], device: torch.device) -> nn.Module:
-    """The tanh-normal actor (:func:`~torchrl_esr.modules.make_actor`) on ``device``."""
-    action_spec = action_spec_on(action_dim, device)
-    return built_on(device, lambda: make_actor(obs_dim, action_spec, cells))
+def make_sac_actor(spec: AgentSpec) -> nn.Module:
+    """The tanh-normal actor (:func:`~torchrl_esr.modules.make_actor`), ``network.actor_cells`` wide."""
+    action_spec = action_spec_on(spec.action_dim, spec.device)
+    return built_on(spec.device, lambda: make_actor(spec.obs_dim, action_spec, spec.network.actor_cells))
 
 
 def make_critics(
-    obs_dim: int,
-    action_dim: int,
-    cells: Sequence[int],
-    num: int,
-    *,
-    device: torch.device,
-    layer_norm: bool = False,
-    out_key: str = "state_action_value",
+    spec: AgentSpec, num: int, *, layer_norm: bool = False, out_key: str = "state_action_value"
 ) -> list[ValueOperator]:
-    """``num`` independently initialised Q(s, a) ValueOperators over concat(observation, action) on ``device``.
+    """``num`` independently initialised Q(s, a) ValueOperators over concat(observation, action),
+    ``network.critic_cells`` wide.
 
     ``layer_norm``: LayerNorm after every hidden Linear (RLPD's critics).
     """
     return [
         built_on(
-            device,
+            spec.device,
             lambda: ValueOperator(
-                _mlp(obs_dim + action_dim, cells, layer_norm=layer_norm),
+                _mlp(spec.obs_dim + spec.action_dim, spec.network.critic_cells, layer_norm=layer_norm),
                 in_keys=["observation", "action"],
                 out_keys=[out_key],
             ),
@@ -67,20 +63,23 @@ def make_critics(
     ]
 
 
-def make_value(obs_dim: int, cells: Sequence[int], *, device: torch.device) -> ValueOperator:
-    """V(s) writing ``state_value`` (IQL's value network) on ``device``."""
-    return built_on(device, lambda: ValueOperator(_mlp(obs_dim, cells), in_keys=["observation"]))
-
-
-def make_density_ratio(
-    obs_dim: int, action_dim: int, cells: Sequence[int], *, device: torch.device
-) -> TensorDictSequential:
-    """w(s, a) = softplus(MLP(s, a)) > 0 writing ``density_ratio`` (Off2On's balanced replay) on ``device``."""
+def make_value(spec: AgentSpec) -> ValueOperator:
+    """V(s) writing ``state_value`` (IQL's value network), ``network.critic_cells`` wide."""
     return built_on(
-        device,
+        spec.device, lambda: ValueOperator(_mlp(spec.obs_dim, spec.network.critic_cells), in_keys=["observation"])
+    )
+
+
+def make_density_ratio(spec: AgentSpec) -> TensorDictSequential:
+    """w(s, a) = softplus(MLP(s, a)) > 0 writing ``density_ratio`` (Off2On's balanced replay),
+    ``network.critic_cells`` wide."""
+    return built_on(
+        spec.device,
         lambda: TensorDictSequential(
             ValueOperator(
-                _mlp(obs_dim + action_dim, cells), in_keys=["observation", "action"], out_keys=["density_logit"]
+                _mlp(spec.obs_dim + spec.action_dim, spec.network.critic_cells),
+                in_keys=["observation", "action"],
+                out_keys=["density_logit"],
             ),
             TensorDictModule(nn.Softplus(), in_keys=["density_logit"], out_keys=["density_ratio"]),
         ),

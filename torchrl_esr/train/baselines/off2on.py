@@ -23,15 +23,14 @@ from torch import nn
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate
 
-from torchrl_esr.config.schema import NetworkConfig, Off2OnConfig
+from torchrl_esr.config.schema import Off2OnConfig
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.data.ted import TRANSITION_KEYS
 from torchrl_esr.objectives.off2on import DensityRatioLoss, Off2OnLoss, Off2OnPolicy, balanced_priorities
-from torchrl_esr.train.agent import Agent, descend, trainable_parameters
+from torchrl_esr.train.agent import AgentSpec, descend, trainable_parameters
 from torchrl_esr.train.baselines.base import target_entropy
 from torchrl_esr.train.baselines.networks import make_critics, make_density_ratio
 from torchrl_esr.train.baselines.offline import make_cql_loss
-from torchrl_esr.train.device import HOST
 
 REPLAY_INDEX, IS_ONLINE = "replay_index", "is_online"
 
@@ -98,13 +97,13 @@ class Off2OnAgent:
     name = "off2on"
     pretrains = Off2OnConfig.pretrains
 
-    def __init__(
-        self, algo: Off2OnConfig, network: NetworkConfig, obs_dim: int, action_dim: int, *, device: torch.device = HOST
-    ):
-        self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
-        self.members = nn.ModuleList(
-            [make_cql_loss(algo, network, obs_dim, action_dim, device=device) for _ in range(algo.num_members)]
-        )
+    def __init__(self, algo: Off2OnConfig, spec: AgentSpec):
+        if spec.compile:
+            raise ValueError(
+                "algo=off2on does not support compile=true (its updates are not one compiled step); set compile=false."
+            )
+        self.algo, self.spec = algo, spec
+        self.members = nn.ModuleList([make_cql_loss(algo, spec) for _ in range(algo.num_members)])
         self.updaters = [SoftUpdate(member, tau=algo.tau) for member in self.members]
         self.optimizer = torch.optim.Adam(trainable_parameters(self.members), lr=algo.lr)
         self.loss: Off2OnLoss | None = None
@@ -163,14 +162,13 @@ class Off2OnAgent:
 
     def start_finetuning(self) -> None:
         """SAC on the pre-trained (actor, Q1, Q2) members, a new density-ratio network, fresh optimisers."""
-        obs_dim, action_dim = self.dims
         n = self.algo.num_members
         loss = Off2OnLoss(
             [copy.deepcopy(member.actor_network) for member in self.members],
-            make_critics(obs_dim, action_dim, self.network.critic_cells, 2 * n, device=self.device),
+            make_critics(self.spec, 2 * n),
             num_members=n,
             alpha_init=self.algo.alpha_init,
-            target_entropy=target_entropy(self.algo.target_entropy, action_dim),
+            target_entropy=target_entropy(self.algo.target_entropy, self.spec.action_dim),
         )
         loss.make_value_estimator(gamma=self.algo.gamma)
         for name in ("qvalue_network_params", "target_qvalue_network_params"):  # [2N, ...] = pairs in member order
@@ -179,9 +177,7 @@ class Off2OnAgent:
         self.updater = SoftUpdate(loss, tau=self.algo.tau)
         self.optimizer = torch.optim.Adam(trainable_parameters(loss), lr=self.algo.lr)
         self._online_policy = Off2OnPolicy.from_loss(loss)
-        self.density_loss = DensityRatioLoss(
-            make_density_ratio(obs_dim, action_dim, self.network.critic_cells, device=self.device)
-        )
+        self.density_loss = DensityRatioLoss(make_density_ratio(self.spec))
         self.density_optimizer = torch.optim.Adam(trainable_parameters(self.density_loss), lr=self.algo.lr)
 
     def state_modules(self) -> dict[str, nn.Module]:
@@ -193,22 +189,6 @@ class Off2OnAgent:
         if self.loss is None:
             return {"optimizer": self.optimizer}
         return {"optimizer": self.optimizer, "density_optimizer": self.density_optimizer}
-
-
-def _off2on_agent(
-    algo: Off2OnConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    if compile:
-        raise ValueError(
-            "algo=off2on does not support compile=true (its updates are not one compiled step); set compile=false."
-        )
-    return Off2OnAgent(algo, network, obs_dim, action_dim, device=device)
 
 
 __all__ = ["BalancedReplay", "Off2OnAgent"]

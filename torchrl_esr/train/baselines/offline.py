@@ -11,9 +11,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.objectives import CQLLoss, IQLLoss, TD3BCLoss
 
-from torchrl_esr.config.schema import AWACConfig, CQLConfig, IQLConfig, NetworkConfig, TD3BCConfig
+from torchrl_esr.config.schema import AWACConfig, CQLConfig, IQLConfig, TD3BCConfig
 from torchrl_esr.objectives.awac import AWACLoss
-from torchrl_esr.train.agent import Agent, LossAgent, adam, trainable_parameters
+from torchrl_esr.train.agent import Agent, AgentSpec, LossAgent, adam, trainable_parameters
 from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
 from torchrl_esr.train.baselines.networks import (
     action_spec_on,
@@ -23,23 +23,14 @@ from torchrl_esr.train.baselines.networks import (
     make_value,
     with_gaussian_noise,
 )
-from torchrl_esr.train.device import HOST
 
 
-def make_iql_loss(
-    algo: IQLConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    loss_class=IQLLoss,
-    *,
-    device: torch.device = HOST,
-) -> IQLLoss:
-    """IQL (or a subclass, e.g. PEXLoss) on a fresh actor, twin critics and V(s), on ``device``."""
+def make_iql_loss(algo: IQLConfig, spec: AgentSpec, loss_class=IQLLoss) -> IQLLoss:
+    """IQL (or a subclass, e.g. PEXLoss) on a fresh actor, twin critics and V(s), on ``spec.device``."""
     loss = loss_class(
-        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
-        make_value(obs_dim, network.critic_cells, device=device),
+        make_sac_actor(spec),
+        make_critics(spec, 2),
+        make_value(spec),
         num_qvalue_nets=2,
         expectile=algo.expectile,
         temperature=algo.temperature,
@@ -49,38 +40,22 @@ def make_iql_loss(
     return loss
 
 
-def _iql_agent(
-    algo: IQLConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
-    return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
+def _iql_agent(algo: IQLConfig, spec: AgentSpec) -> Agent:
+    loss = make_iql_loss(algo, spec)
+    return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=spec.compile)
 
 
-def make_cql_loss(
-    algo: CQLConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    loss_class=CQLLoss,
-    *,
-    device: torch.device = HOST,
-) -> CQLLoss:
-    """CQL (or Cal-QL) on a fresh actor and twin critics on ``device``, its value estimator made."""
+def make_cql_loss(algo: CQLConfig, spec: AgentSpec, loss_class=CQLLoss) -> CQLLoss:
+    """CQL (or Cal-QL) on a fresh actor and twin critics on ``spec.device``, its value estimator made."""
     loss = loss_class(
-        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
+        make_sac_actor(spec),
+        make_critics(spec, 2),
         loss_function="l2",
         min_q_weight=algo.min_q_weight,
         num_random=algo.num_random,
         temperature=algo.cql_temperature,
         deterministic_backup=not algo.backup_entropy,
-        target_entropy=target_entropy(algo.target_entropy, action_dim),
+        target_entropy=target_entropy(algo.target_entropy, spec.action_dim),
         with_lagrange=False,
     )
     loss.make_value_estimator(gamma=algo.gamma)
@@ -95,36 +70,20 @@ class CQLAgent(BaselineAgent):
     ignored_losses = ("loss_actor_bc",)
 
 
-def _cql_agent(
-    algo: CQLConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    loss = make_cql_loss(algo, network, obs_dim, action_dim, device=device)
-    return CQLAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
+def _cql_agent(algo: CQLConfig, spec: AgentSpec) -> Agent:
+    loss = make_cql_loss(algo, spec)
+    return CQLAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=spec.compile)
 
 
-def _awac_agent(
-    algo: AWACConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
+def _awac_agent(algo: AWACConfig, spec: AgentSpec) -> Agent:
     loss = AWACLoss(
-        make_sac_actor(obs_dim, action_dim, network.actor_cells, device),
-        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
+        make_sac_actor(spec),
+        make_critics(spec, 2),
         awac_lambda=algo.awac_lambda,
         max_weight=algo.max_weight,
     )
     loss.make_value_estimator(gamma=algo.gamma)
-    return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
+    return LossAgent(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=spec.compile)
 
 
 class TD3BCAgent(LossAgent):
@@ -173,20 +132,12 @@ class TD3BCAgent(LossAgent):
         return {"optimizer": self.optimizer, "actor_optimizer": self.actor_optimizer}
 
 
-def _td3bc_agent(
-    algo: TD3BCConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    action_spec = action_spec_on(action_dim, device)
-    actor = make_deterministic_actor(obs_dim, action_spec, network.actor_cells)
+def _td3bc_agent(algo: TD3BCConfig, spec: AgentSpec) -> Agent:
+    action_spec = action_spec_on(spec.action_dim, spec.device)
+    actor = make_deterministic_actor(spec.obs_dim, action_spec, spec.network.actor_cells)
     loss = TD3BCLoss(
         actor,
-        make_critics(obs_dim, action_dim, network.critic_cells, 2, device=device),
+        make_critics(spec, 2),
         action_spec=action_spec,
         alpha=algo.alpha,
         policy_noise=algo.policy_noise,
@@ -195,7 +146,7 @@ def _td3bc_agent(
     )
     loss.make_value_estimator(gamma=algo.gamma)
     policy = with_gaussian_noise(actor, action_spec, algo.exploration_std)
-    return TD3BCAgent(loss, policy, lr=algo.lr, tau=algo.tau, policy_delay=algo.policy_delay, compile=compile)
+    return TD3BCAgent(loss, policy, lr=algo.lr, tau=algo.tau, policy_delay=algo.policy_delay, compile=spec.compile)
 
 
 __all__ = ["CQLAgent", "TD3BCAgent", "make_cql_loss", "make_iql_loss"]

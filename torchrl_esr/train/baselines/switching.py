@@ -17,14 +17,13 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
-from torchrl_esr.config.schema import NetworkConfig, PEXConfig, PROTOConfig
+from torchrl_esr.config.schema import PEXConfig, PROTOConfig
 from torchrl_esr.objectives.pex import PEXLoss, PEXPolicy
 from torchrl_esr.objectives.proto import LinearAnneal, PROTOLoss
-from torchrl_esr.train.agent import Agent
+from torchrl_esr.train.agent import AgentSpec
 from torchrl_esr.train.baselines.base import BaselineAgent, target_entropy
 from torchrl_esr.train.baselines.networks import make_critics
 from torchrl_esr.train.baselines.offline import make_iql_loss
-from torchrl_esr.train.device import HOST
 
 
 def copy_params(target_loss, source_loss, names: tuple[str, ...]) -> None:
@@ -37,19 +36,10 @@ def copy_params(target_loss, source_loss, names: tuple[str, ...]) -> None:
 class IQLPretrainedAgent(BaselineAgent):
     """An agent that pre-trains with IQL and keeps its settings and sizes for the loss it builds at the switch."""
 
-    def __init__(
-        self,
-        algo: PEXConfig | PROTOConfig,
-        network: NetworkConfig,
-        obs_dim: int,
-        action_dim: int,
-        *,
-        compile: bool = False,
-        device: torch.device = HOST,
-    ):
-        loss = make_iql_loss(algo, network, obs_dim, action_dim, device=device)
-        super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=compile)
-        self.algo, self.network, self.dims, self.device = algo, network, (obs_dim, action_dim), device
+    def __init__(self, algo: PEXConfig | PROTOConfig, spec: AgentSpec):
+        loss = make_iql_loss(algo, spec)
+        super().__init__(loss, loss.actor_network, lr=algo.lr, tau=algo.tau, compile=spec.compile)
+        self.algo, self.spec = algo, spec
 
 
 class PEXAgent(IQLPretrainedAgent):
@@ -57,15 +47,15 @@ class PEXAgent(IQLPretrainedAgent):
 
     name = "pex"
 
-    def __init__(self, algo: PEXConfig, network: NetworkConfig, obs_dim: int, action_dim: int, **kwargs):
-        super().__init__(algo, network, obs_dim, action_dim, **kwargs)
+    def __init__(self, algo: PEXConfig, spec: AgentSpec):
+        super().__init__(algo, spec)
         self.offline_actor: nn.Module | None = None
 
     def start_finetuning(self) -> None:
         """Freeze a copy of the IQL actor as pi_0; train a fresh pi_1 with the offline critics."""
         offline = self.loss
         self.offline_actor = copy.deepcopy(offline.actor_network).requires_grad_(False)
-        online = make_iql_loss(self.algo, self.network, *self.dims, loss_class=PEXLoss, device=self.device)
+        online = make_iql_loss(self.algo, self.spec, loss_class=PEXLoss)
         policy = PEXPolicy.from_loss(online, self.offline_actor, inv_temperature=self.algo.inv_temperature)
         self.replace_loss(online, policy, tau=self.algo.tau)
         # after replace_loss, in place: TorchRL warns of a loss's targets read before an updater is attached
@@ -86,26 +76,25 @@ class PROTOAgent(IQLPretrainedAgent):
 
     name = "proto"
 
-    def __init__(self, algo: PROTOConfig, network: NetworkConfig, obs_dim: int, action_dim: int, **kwargs):
-        super().__init__(algo, network, obs_dim, action_dim, **kwargs)
+    def __init__(self, algo: PROTOConfig, spec: AgentSpec):
+        super().__init__(algo, spec)
         self.schedule = LinearAnneal(algo.tau_on_start, algo.tau_on_end, algo.tau_on_steps)
         self.online = False
 
     def start_finetuning(self) -> None:
         """SAC-style fine-tuning of copies of the IQL actor (also pi_bar's start) and critics."""
-        offline = self.loss
-        obs_dim, action_dim = self.dims
+        offline, spec = self.loss, self.spec
         online = PROTOLoss(
             copy.deepcopy(offline.actor_network),
-            make_critics(obs_dim, action_dim, self.network.critic_cells, 2, device=self.device),
+            make_critics(spec, 2),
             num_qvalue_nets=2,
             loss_function="l2",
             tau_on=self.schedule(0),
             alpha_init=self.algo.alpha_init,
-            target_entropy=target_entropy(self.algo.target_entropy, action_dim),
+            target_entropy=target_entropy(self.algo.target_entropy, spec.action_dim),
         )
         online.make_value_estimator(gamma=self.algo.gamma)
-        online.register_buffer("online_updates", torch.zeros((), dtype=torch.long, device=self.device))
+        online.register_buffer("online_updates", torch.zeros((), dtype=torch.long, device=spec.device))
         self.replace_loss(online, online.actor_network, tau=self.algo.tau)
         copy_params(online, offline, ("qvalue_network_params", "target_qvalue_network_params"))  # as PEX's
         self.online = True
@@ -115,30 +104,6 @@ class PROTOAgent(IQLPretrainedAgent):
             self.loss.tau_on.fill_(self.schedule(int(self.loss.online_updates)))
             self.loss.online_updates += 1
         return super().update(batch, diagnostics=diagnostics)
-
-
-def _pex_agent(
-    algo: PEXConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    return PEXAgent(algo, network, obs_dim, action_dim, compile=compile, device=device)
-
-
-def _proto_agent(
-    algo: PROTOConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
-    return PROTOAgent(algo, network, obs_dim, action_dim, compile=compile, device=device)
 
 
 __all__ = ["PEXAgent", "PROTOAgent", "copy_params"]

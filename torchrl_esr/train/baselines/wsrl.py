@@ -11,17 +11,15 @@ from __future__ import annotations
 
 import warnings
 
-import torch
 from tensordict import TensorDictBase
 
-from torchrl_esr.config.schema import NetworkConfig, WSRLConfig
+from torchrl_esr.config.schema import WSRLConfig
 from torchrl_esr.data import FinetuneReplayBuffer, OfflineDataset
 from torchrl_esr.objectives.calql import discounted_returns_to_go
 from torchrl_esr.objectives.wsrl import CalQLEnsembleLoss
-from torchrl_esr.train.agent import Agent, LossAgent, descend
+from torchrl_esr.train.agent import Agent, AgentSpec, LossAgent, descend
 from torchrl_esr.train.baselines.calql import WithMCReturn
 from torchrl_esr.train.baselines.online import critic_ensemble_loss_kwargs
-from torchrl_esr.train.device import HOST
 
 __all__ = ["Minibatches", "WSRLAgent"]
 
@@ -93,22 +91,14 @@ class WSRLAgent(LossAgent):
         return metrics.detach()
 
 
-def _wsrl_agent(
-    algo: WSRLConfig,
-    network: NetworkConfig,
-    obs_dim: int,
-    action_dim: int,
-    *,
-    compile: bool,
-    device: torch.device = HOST,
-) -> Agent:
+def _wsrl_agent(algo: WSRLConfig, spec: AgentSpec) -> Agent:
     loss = CalQLEnsembleLoss(
-        **critic_ensemble_loss_kwargs(algo, network, obs_dim, action_dim, device),
+        **critic_ensemble_loss_kwargs(algo, spec),
         min_q_weight=algo.min_q_weight,
         num_random=algo.num_random,
         cql_temperature=algo.cql_temperature,
     )
     loss.make_value_estimator(gamma=algo.gamma)
     return WSRLAgent(
-        loss, gamma=algo.gamma, critic_updates=algo.critic_updates, lr=algo.lr, tau=algo.tau, compile=compile
+        loss, gamma=algo.gamma, critic_updates=algo.critic_updates, lr=algo.lr, tau=algo.tau, compile=spec.compile
     )

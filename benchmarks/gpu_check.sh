@@ -9,7 +9,9 @@
 #    compiled (CUDA graphs), the plain floors and the matmuls alone, with peak GPU memory;
 # 3. benchmarks/device_compare.py: the first updates on the CPU, on CUDA and as CUDA graphs, same batches;
 # 4. benchmarks/walker_device_run.py: a short paper-size walker run of the recipe on CUDA and on the CPU;
-# 5. benchmarks/gpu_targets.py: the targets (targets.json), those not measured with met: null.
+# 5. benchmarks/seed_packing.py --device cuda at paper walker sizes: k = 1, 5, 10 seeds' updates packed
+#    (train/packing.py) against the k separate updates;
+# 6. benchmarks/gpu_targets.py: the targets (targets.json), those not measured with met: null.
 #
 # Everything goes to OUT, with the card's name in gpu.txt. Without CUDA it stops at once, exit status 3.
 # PYTHON (default: python) is the interpreter of a CUDA build of torch with this project installed.
@@ -31,14 +33,18 @@ mkdir -p "$OUT"
     | tee "$OUT/gpu.txt"
 step() { echo "== $1 ($(date +%T))"; }
 
-step "1/5 pytest -m cuda"
+step "1/6 pytest -m cuda"
 "$PY" -m pytest -q -p no:cacheprovider -n 0 -m cuda tests/train/test_device.py 2>&1 | tee "$OUT/pytest_cuda.txt"
-step "2/5 update throughput"
+step "2/6 update throughput"
 "$PY" benchmarks/update_throughput.py --device cuda --compile --rounds 5 --cases small paper_walker --out "$OUT"
-step "3/5 first updates: CPU, CUDA, CUDA graph"
+step "3/6 first updates: CPU, CUDA, CUDA graph"
 "$PY" benchmarks/device_compare.py --updates 10 --out "$OUT"
-step "4/5 walker runs"
+step "4/6 walker runs"
 "$PY" benchmarks/walker_device_run.py --out "$OUT"
-step "5/5 targets"
+step "5/6 packed seeds"
+for k in 1 5 10; do
+    "$PY" benchmarks/seed_packing.py --device cuda --cases paper_walker --seeds "$k" --rounds 5 --out "$OUT"
+done
+step "6/6 targets"
 "$PY" benchmarks/gpu_targets.py --results "$OUT"
 step "done: $OUT"

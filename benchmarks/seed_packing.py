@@ -14,7 +14,7 @@ Reported per round: process time (CPU seconds of this process, all threads) and 
 the ratio ``packed / separate`` is the median of the rounds' paired ratios, with their range. The target of
 issue 44 on the CPU is a process-time ratio <= 1 at k = 4 on one thread; on CUDA (unmeasured here) the
 fused call should take at most 1.5x one seed's update for k = 5 (``gpu_check.sh``). Results go to
-``<out>/seed_packing.{json,md}`` (``--out`` defaults to ``benchmarks/results/local``).
+``<out>/seed_packing_k<seeds>.{json,md}`` (``--out`` defaults to ``benchmarks/results/local``).
 """
 
 from __future__ import annotations
@@ -168,8 +168,8 @@ def main(argv: Sequence[str] | None = None) -> dict:
         "targets": targets(rows, device, args.seeds, args.threads),
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "seed_packing.json").write_text(json.dumps(report, indent=1))
-    (args.out / "seed_packing.md").write_text(markdown(report))
+    (args.out / f"seed_packing_k{args.seeds}.json").write_text(json.dumps(report, indent=1))
+    (args.out / f"seed_packing_k{args.seeds}.md").write_text(markdown(report))
     print(markdown(report))
     return report
 

@@ -56,7 +56,24 @@ def test_a_cuda_runs_rate_fills_its_target(targets, tmp_path):
     (tmp_path / "update_throughput.json").write_text(json.dumps(report))
     graph, *packing = targets.main(["--results", str(tmp_path)])
     assert graph["value"] == 1234.5 and graph["met"] is True and "NVIDIA H100" in graph["note"]
-    assert all(t["met"] is None for t in packing)  # seed packing is not built
+    assert all(t["met"] is None for t in packing)  # no packed seeds measured on the GPU yet
+
+
+def test_packed_seeds_measured_on_a_gpu_fill_their_targets(targets, tmp_path):
+    def write(seeds: int, separate_ms: float, offline_ms: float, online_ms: float, device: str = "NVIDIA H100"):
+        rows = [
+            {"case": "paper_walker", "phase": "offline", "separate_ms": separate_ms, "packed_ms": offline_ms},
+            {"case": "paper_walker", "phase": "online", "separate_ms": separate_ms, "packed_ms": online_ms},
+        ]
+        (tmp_path / f"seed_packing_k{seeds}.json").write_text(json.dumps({"device": device, "rows": rows}))
+
+    write(1, separate_ms=2.0, offline_ms=2.0, online_ms=1.5)
+    write(5, separate_ms=10.0, offline_ms=2.5, online_ms=2.0)
+    _, slowdown, hours = targets.main(["--results", str(tmp_path)])
+    assert slowdown["value"] == pytest.approx(1.25) and slowdown["met"] is True
+    assert hours["value"] == pytest.approx((1e6 * 2.5 + 2.5e5 * 2.0) / 3.6e6) and hours["met"] is True
+    write(5, separate_ms=10.0, offline_ms=2.5, online_ms=2.0, device="cpu")  # a CPU run fills nothing
+    assert all(t["value"] is None for t in targets.main(["--results", str(tmp_path)])[1:])
 
 
 def test_the_device_comparison_shares_weights_batches_and_noise(load_benchmark, monkeypatch):

@@ -65,8 +65,9 @@ def main(cfg: DictConfig) -> None:
 
 def train_seeds(asked: dict, threads: int | None, started: float) -> None:
     """``seeds=[...]``: one ordinary run per seed in ``<run folder>/seed=<s>``, trained in one process, their
-    ESR updates fused (``torchrl_esr/train/packing.py``); every check of every seed before any trains."""
-    from torchrl_esr.train.packing import Lockstep, PackMember, PackStop, SeedStopped, make_updates
+    ESR updates fused on CUDA (``torchrl_esr/train/packing.py``); every check of every seed before any trains."""
+    from torchrl_esr.train.device import resolve_device
+    from torchrl_esr.train.packing import Lockstep, PackMember, PackStop, SeedStopped, fuses_updates, make_updates
 
     check_seeds(asked["seeds"])
     with ExitStack() as stack:
@@ -74,19 +75,22 @@ def train_seeds(asked: dict, threads: int | None, started: float) -> None:
         for run in pack.runs:
             stack.callback(run.close)
         notice = stack.enter_context(StopNotice(pack))
-        todo = [(run, checked_settings(run)) for run in pack.runs]
-        for run, checked in todo:
+        unfinished = []
+        for run in pack.runs:
+            checked = checked_settings(run)
             if checked is None:
                 print(f"already finished: {run.summary_file}")
-        lockstep = Lockstep(make_updates)
+            else:
+                unfinished.append((run, checked))
+        fuse = fuses_updates(resolve_device(asked["device"]))  # on CUDA (device=cuda without CUDA stops here)
+        lockstep = Lockstep(functools.partial(make_updates, fuse=fuse))
         with GracefulStop(on_stop=notice) as stop:
             bodies = [
                 functools.partial(
                     train, run, *checked, threads=threads, started=started, stop=PackStop(stop),
                     learner=lambda agent: PackMember(agent, lockstep),
                 )
-                for run, checked in todo
-                if checked is not None
+                for run, checked in unfinished
             ]  # fmt: skip
             try:
                 lockstep.run(bodies)

@@ -1,5 +1,6 @@
 """``seeds=[...]``: a pack of seeds in one process writes the run folders separate runs write, with their
-numbers (to float rounding: the fused update adds in another order), and a killed pack resumes."""
+numbers (exactly, on a CPU, where a pack makes each seed's update as its run does alone; the fused update of
+CUDA: tests/train/test_packing.py), and a killed pack resumes."""
 
 import json
 import signal
@@ -29,17 +30,14 @@ def minari_root(tmp_path_factory):
     return root
 
 
-def assert_same_numbers(run, expected, *, rtol=1e-4):
-    """The two runs' evaluations, training returns and logged losses agree to ``rtol``."""
+def assert_same_numbers(run, expected):
+    """The two runs' evaluations, training returns and logged losses are equal."""
     a, b = json.loads((expected / "summary.json").read_text()), json.loads((run / "summary.json").read_text())
     for phase in ("offline", "online"):
-        assert [s for s, _ in a[phase]["evals"]] == [s for s, _ in b[phase]["evals"]]
-        np.testing.assert_allclose(
-            [m["return"] for _, m in b[phase]["evals"]], [m["return"] for _, m in a[phase]["evals"]], rtol=rtol
-        )
+        assert b[phase]["evals"] == a[phase]["evals"]
     scalars_a, scalars_b = read_scalars(expected / "logs"), read_scalars(run / "logs")
     for name in (*LOSSES, "online/train_return"):
-        np.testing.assert_allclose(scalars_b[name], scalars_a[name], rtol=rtol, atol=1e-6, err_msg=name)
+        np.testing.assert_array_equal(scalars_b[name], scalars_a[name], err_msg=name)
 
 
 def test_a_pack_writes_the_folders_and_numbers_of_separate_seed_runs(minari_root, tmp_path):
@@ -83,7 +81,7 @@ def test_a_killed_pack_resumes_to_the_numbers_of_an_uninterrupted_pack(minari_ro
     run_recipe(f"run_dir={killed}", "seeds=[0,1]", "resume=true", "progress=false")
 
     for seed in (0, 1):
-        assert_same_numbers(killed / f"seed={seed}", tmp_path / "straight" / f"seed={seed}", rtol=1e-5)
+        assert_same_numbers(killed / f"seed={seed}", tmp_path / "straight" / f"seed={seed}")
 
 
 def test_a_seed_listed_twice_is_refused_before_any_folder_is_made(tmp_path):

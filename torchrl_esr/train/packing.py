@@ -1,4 +1,4 @@
-"""A grid point's seeds in one process: k ordinary runs stepped in lockstep, their ESR updates fused.
+"""A grid point's seeds in one process: k ordinary runs stepped in lockstep, their ESR updates fused on CUDA.
 
 ``seeds=[0,1,2,3,4]`` runs each seed's run exactly as a separate run would (its own folder, data
 buffers, envs, evaluations, checkpoints and resume), each in its own thread. The threads never run at
@@ -6,11 +6,12 @@ the same time: :class:`Lockstep` hands one turn around, and installs the turn's 
 generators (torch's, NumPy's and Python's) while it runs, so seed s draws exactly the numbers a separate
 run of seed s draws, in the same order. A run that reaches an update draws its action noise, hands the
 update to the pack and waits; once every running seed waits, the pack makes their updates and wakes them.
-The updates of ESR learners in the same phase are one call (:func:`fused_update`): each seed's loss terms
-``vmap``-ped over the seeds' stacked parameters, the seeds' totals summed and back-propagated once (they
-share no parameter, so each seed's gradients are exactly its own), then each seed's optimiser and targets
-stepped. Any other update (another method, a variant whose loss draws its own random numbers) is made as
-the separate run makes it. ``docs/speed.md``, "Seeds as a leading dimension".
+On CUDA (:func:`fuses_updates`) the updates of ESR learners in the same phase are one call
+(:func:`fused_update`): each seed's loss terms ``vmap``-ped over the seeds' stacked parameters, the seeds'
+totals summed and back-propagated once (they share no parameter, so each seed's gradients are exactly its
+own), then each seed's optimiser and targets stepped. Any other update (on a CPU, another method, a variant
+whose loss draws its own random numbers) is made as the separate run makes it. ``docs/speed.md``, "Seeds in
+one process".
 """
 
 from __future__ import annotations
@@ -26,7 +27,16 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl_esr.runs.sealed import PortableRNGState
 from torchrl_esr.train.stop import StopRequest
 
-__all__ = ["Lockstep", "PackMember", "PackStop", "SeedStopped", "UpdateRequest", "fused_update", "make_updates"]
+__all__ = [
+    "Lockstep",
+    "PackMember",
+    "PackStop",
+    "SeedStopped",
+    "UpdateRequest",
+    "fused_update",
+    "fuses_updates",
+    "make_updates",
+]
 
 
 @dataclass
@@ -172,12 +182,20 @@ class PackMember:
         return self._lockstep.update(UpdateRequest(agent, batch, noise, diagnostics))
 
 
-def make_updates(requests: list[UpdateRequest]) -> list[TensorDictBase | None]:
-    """The pack's updates: each group of alike updates (:meth:`UpdateRequest.group`) as one
-    :func:`fused_update`, a group of one as the agent makes it."""
+def fuses_updates(device: torch.device) -> bool:
+    """Whether a pack on ``device`` fuses its seeds' updates: on CUDA, where an update is launch-bound and one
+    call replaces k sets of launches. Not on a CPU, where the fused call costs 1.1-1.3x the k updates made one
+    by one (``benchmarks/results/seed_packing/``): there a pack makes each seed's update as its own run does,
+    and its numbers equal the separate runs' exactly."""
+    return device.type == "cuda"
+
+
+def make_updates(requests: list[UpdateRequest], *, fuse: bool = True) -> list[TensorDictBase | None]:
+    """The pack's updates: with ``fuse``, each group of alike updates (:meth:`UpdateRequest.group`) as one
+    :func:`fused_update`; a group of one, or every update without ``fuse``, as the agent makes it alone."""
     groups: dict[tuple, list[int]] = {}
     for index, request in enumerate(requests):
-        groups.setdefault(request.group(), []).append(index)
+        groups.setdefault(request.group() if fuse else index, []).append(index)
     results: list[TensorDictBase | None] = [None] * len(requests)
     for indices in groups.values():
         members = [requests[i] for i in indices]

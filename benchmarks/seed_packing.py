@@ -126,13 +126,14 @@ def measure_recipe(seeds: int, device: str) -> dict:
 
 def markdown(report: dict) -> str:
     lines = [
-        f"# Seed packing: {report['seeds']} seeds' updates, packed vs separate ({report['device']}, "
+        f"# Seed packing: {report['seeds']} seeds' updates, fused vs one by one ({report['device']}, "
         f"{report['threads']} thread(s))",
         "",
         f"`{report['command']}` on {report['machine']}, torch {report['torch']}. Milliseconds per k updates "
-        "(medians of rounds); ratios are paired within each round (median [range]).",
+        "(medians of rounds), one by one or as the fused call of a CUDA pack; ratios fused / one by one, paired "
+        "within each round (median [range]).",
         "",
-        "| case | phase | separate ms | packed ms | process-time ratio | wall ratio |",
+        "| case | phase | separate ms | fused ms | process-time ratio | wall ratio |",
         "|---|---|---|---|---|---|",
     ]
     for row in report["rows"]:

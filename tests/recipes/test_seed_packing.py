@@ -4,13 +4,15 @@ CUDA: tests/train/test_packing.py), and a killed pack resumes."""
 
 import json
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pytest
 import yaml
 from omegaconf import OmegaConf
-from recipe_run import run_recipe, start_recipe
+from recipe_run import ENV, REPO, run_recipe, start_recipe
 
 from torchrl_esr.data import write_dataset
 from torchrl_esr.data.collect import random_transitions
@@ -119,3 +121,25 @@ def test_a_job_reads_the_keys_its_grid_sweeps_from_its_folder_name_override():
     hydra = OmegaConf.create({"overrides": {"hydra": ["hydra.launcher.n_jobs=1", subdir_override(["algo", "seed"])]}})
     assert swept_keys(hydra) == ["algo", "seed"]
     assert swept_keys(OmegaConf.create({"overrides": {"hydra": ["hydra.sweep.subdir=by_hand"]}})) is None
+
+
+def test_ctrl_c_checkpoints_every_seed_and_prints_the_packs_resume_command(minari_root, tmp_path):
+    pack = tmp_path / "pack"
+    process = subprocess.Popen(
+        [sys.executable, "recipes/esr_o2o.py", *TINY, f"dataset.root={minari_root}", "seeds=[0,1]",
+         "pretrain.steps=300", "pretrain.checkpoint_every=100", f"run_dir={pack}"],
+        cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.time() + 240
+    while time.time() < deadline and not (pack / "seed=1" / "config.yaml").exists():
+        assert process.poll() is None, process.communicate()[1][-3000:]
+        time.sleep(0.05)
+    time.sleep(1.0)  # inside pre-training
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=240)
+    assert process.returncode == 128 + signal.SIGINT, err[-3000:]
+    assert "Traceback" not in err and err.count("received SIGINT") == 1
+    command = f"python recipes/esr_o2o.py run_dir={pack} seeds=[0,1] resume=true"
+    assert err.endswith(f"the run folder is {pack}\nresume it with: {command}\n"), err[-3000:]
+    steps = [read_progress(latest_checkpoint(pack / f"seed={seed}"))["offline_step"] for seed in (0, 1)]
+    assert steps[0] == steps[1] and 0 < steps[0] < 300  # both checkpointed where the lockstep stopped

@@ -16,8 +16,6 @@ import numpy as np
 import pytest
 import torch
 
-from torchrl_esr.data import write_dataset
-from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.report import read_scalars
 from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 
@@ -114,13 +112,6 @@ def test_help_lists_the_settings_grouped_with_their_value_and_description(tmp_pa
     assert "Minari datasets folder" in lines["dataset.root=null"]
     assert "--cfg job" in out and len(out.splitlines()) < 90 and not list(tmp_path.iterdir())
     assert "pretrain:\n  steps: 20" in recipe("scale=tiny", "--cfg", "job", cwd=tmp_path).stdout  # the full dump
-
-
-@pytest.fixture(scope="module")
-def minari_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("minari")
-    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
-    return root
 
 
 def test_ctrl_c_checkpoints_says_how_to_resume_and_the_resumed_run_equals_an_uninterrupted_one(minari_root, tmp_path):

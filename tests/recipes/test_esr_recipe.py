@@ -28,13 +28,6 @@ REPO = Path(__file__).resolve().parents[2]
 TINY = ["scale=tiny", "pretrain.steps=40", "progress=false", "threads=1"]  # tiny: 1 update per 10 frames online
 
 
-@pytest.fixture(scope="module")
-def minari_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("minari")
-    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
-    return root
-
-
 def test_dmc_pair_writes_summary_checkpoints_plot_and_metrics(minari_root, tmp_path):
     run_dir = tmp_path / "run"
     run_recipe(

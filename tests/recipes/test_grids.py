@@ -24,8 +24,6 @@ from omegaconf import DictConfig, OmegaConf
 
 from torchrl_esr.config import plain_config, run_settings
 from torchrl_esr.config.schema import resumable_settings
-from torchrl_esr.data import write_dataset
-from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.errors import ConfigError
 from torchrl_esr.grid_launch import (
     NAME_MAX,
@@ -506,13 +504,6 @@ def _recipe(*overrides, timeout=900, env=None):
         [sys.executable, "recipes/esr_o2o.py", *overrides], cwd=REPO, env=env, capture_output=True, text=True,
         timeout=timeout,
     )  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def minari_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("minari")
-    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
-    return root
 
 
 @pytest.mark.slow

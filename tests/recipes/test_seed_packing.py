@@ -14,8 +14,6 @@ import yaml
 from omegaconf import OmegaConf
 from recipe_run import ENV, REPO, run_recipe, start_recipe
 
-from torchrl_esr.data import write_dataset
-from torchrl_esr.data.collect import random_transitions
 from torchrl_esr.grid_launch import subdir_override, swept_keys
 from torchrl_esr.report import read_scalars
 from torchrl_esr.report.grid import scan_sweep
@@ -23,13 +21,6 @@ from torchrl_esr.runs.checkpoint import latest_checkpoint, read_progress
 
 TINY = ["env=reacher", "scale=tiny", "progress=false", "threads=1"]
 LOSSES = ("offline/loss_sr", "offline/loss_qvalue", "offline/loss_actor", "online/loss_qvalue", "online/loss_actor")
-
-
-@pytest.fixture(scope="module")
-def minari_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("minari")
-    write_dataset("esr-demo/reacher-top_left/medium-replay-v0", random_transitions("reacher", "top_left", 2), root=root)
-    return root
 
 
 def assert_same_numbers(run, expected):

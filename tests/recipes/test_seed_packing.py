@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 from recipe_run import ENV, REPO, run_recipe, start_recipe
 
@@ -44,7 +45,8 @@ def test_a_pack_writes_the_folders_and_numbers_of_separate_seed_runs(minari_root
     assert config_packed.pop("run_dir") == str(packed) and config_alone.pop("run_dir") == str(alone)
     assert config_packed == config_alone and config_packed["seed"] == 1 and config_packed["seeds"] is None
     overrides = yaml.safe_load((packed / "overrides.yaml").read_text())
-    assert "seed=1" in overrides and f"run_dir={packed}" in overrides and not any("seeds" in o for o in overrides)
+    assert overrides[-1] == "seed=1" and f"run_dir='{packed}'" in overrides and not any("seeds" in o for o in overrides)
+    OverridesParser.create().parse_overrides(overrides)  # as the report reads them
     assert_same_numbers(packed, alone)
     # seed 0 is its own run, not a copy of seed 1
     other = read_scalars(tmp_path / "pack" / "seed=0" / "logs")["offline/loss_qvalue"]
@@ -129,7 +131,7 @@ def test_ctrl_c_checkpoints_every_seed_and_prints_the_packs_resume_command(minar
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=240)
     assert process.returncode == 128 + signal.SIGINT, err[-3000:]
-    assert "Traceback" not in err and err.count("received SIGINT") == 1
+    assert "Traceback" not in err and err.count("received SIGINT: stopping") == 1
     command = f"python recipes/esr_o2o.py run_dir={pack} seeds=[0,1] resume=true"
     assert err.endswith(f"the run folder is {pack}\nresume it with: {command}\n"), err[-3000:]
     steps = [read_progress(latest_checkpoint(pack / f"seed={seed}"))["offline_step"] for seed in (0, 1)]

@@ -105,7 +105,8 @@ def hydra_error_message(error: BaseException, *, script: str = "recipes/esr_o2o.
     if isinstance(error, OverrideParseException):
         return (
             f"cannot read the override {error.override!r} ({_first_line(error.message)}). Fix: write key=value, "
-            "quoting a list or a value with spaces or brackets: 'key=[1,2]'."
+            "quoting a list or a value with spaces, brackets or '=' (a grid's folder name): 'key=[1,2]', "
+            "\"run_dir='runs/pack/seed=0'\"."
         )
     if not isinstance(error, HydraException | OmegaConfBaseException):
         return None

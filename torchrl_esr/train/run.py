@@ -140,7 +140,8 @@ def open_seed_runs(config: dict) -> PackedRuns:
     """Claim the run folders of ``config["seeds"]``: ``<folder>/seed=<s>`` under the folder :func:`open_run`
     would claim (``run_dir``, or the grid point's), each opened as that seed's own run would be. Its
     ``config.yaml`` holds ``seed: s`` (and ``seeds: null``), its ``overrides.yaml`` the command line with
-    ``seed=<s>`` and its own ``run_dir`` for ``seeds=``, so it reads, resumes and reports as a separate run.
+    ``seed=<s>`` for ``seeds=`` (and its own folder for a ``run_dir`` given), so it reads, resumes and reports as
+    a separate run.
     A folder that cannot be claimed releases those claimed before it.
     """
     from torchrl_esr.grid_launch import swept_keys
@@ -179,9 +180,17 @@ def open_seed_runs(config: dict) -> PackedRuns:
 
 
 def _seed_overrides(given: list[str], seed: int, run_dir: Path) -> list[str]:
-    """A pack's command line as the seed's own run would have it: ``seed=<s>`` and its ``run_dir`` for ``seeds=``."""
-    kept = [o for o in given if o.partition("=")[0].lstrip("+~") not in ("seeds", "seed", "run_dir")]
-    return [*kept, f"seed={seed}", f"run_dir={run_dir}"]
+    """A pack's command line as the seed's own run would have it: ``seed=<s>`` for ``seeds=``, and a ``run_dir``
+    given named as the seed's folder (quoted: its ``seed=<s>`` holds an ``=``, which Hydra's grammar reads
+    only in a quoted value; a grid's command names no ``run_dir``)."""
+    kept = []
+    for override in given:
+        key = override.partition("=")[0].lstrip("+~")
+        if key == "run_dir":
+            kept.append(f"run_dir='{run_dir}'")
+        elif key not in ("seeds", "seed"):
+            kept.append(override)
+    return [*kept, f"seed={seed}"]
 
 
 def run_dataset(dataset: OfflineDataset, settings: RunConfig) -> OfflineDataset:

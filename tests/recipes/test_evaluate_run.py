@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from test_esr_recipe import REPO, TINY, minari_root, run_recipe  # noqa: F401  (minari_root: a fixture)
+from recipe_run import REPO, run_recipe
+from test_esr_recipe import TINY
 from test_readme import commands
 
 from torchrl_esr.errors import ConfigError
@@ -21,7 +22,7 @@ OFFLINE_EVAL_SEED, ONLINE_EVAL_SEED = 10_000, 20_000
 
 
 @pytest.fixture(scope="module")
-def finished_run(minari_root, tmp_path_factory):  # noqa: F811  (the imported fixture)
+def finished_run(minari_root, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("evaluate_run") / "run"
     run_recipe("env=reacher", f"dataset.root={minari_root}", f"run_dir={run_dir}", f"eval.episodes={EPISODES}", *TINY)
     return run_dir, json.loads((run_dir / "summary.json").read_text())

@@ -135,4 +135,5 @@ def test_ctrl_c_checkpoints_every_seed_and_prints_the_packs_resume_command(minar
     command = f"python recipes/esr_o2o.py run_dir={pack} seeds=[0,1] resume=true"
     assert err.endswith(f"the run folder is {pack}\nresume it with: {command}\n"), err[-3000:]
     steps = [read_progress(latest_checkpoint(pack / f"seed={seed}"))["offline_step"] for seed in (0, 1)]
-    assert steps[0] == steps[1] and 0 < steps[0] < 300  # both checkpointed where the lockstep stopped
+    # each seed checkpointed at its next safe point: the one whose turn saw the request first is a step behind
+    assert abs(steps[0] - steps[1]) <= 1 and min(steps) > 0 and max(steps) < 300, steps

@@ -27,9 +27,14 @@ def gradients(agent: ESRAgent) -> dict[str, torch.Tensor]:
     return {name: p.grad.clone() for name, p in agent.loss.named_parameters() if p.grad is not None}
 
 
-@pytest.mark.parametrize(
-    "switch", [None, ExplorationSwitch(reinit_actor=True, reinit_qvalue=True)], ids=["esr", "esr_plus"]
-)
+SWITCHES = {
+    "esr": None,
+    "esr_plus": ExplorationSwitch(reinit_actor=True, reinit_qvalue=True),
+    "carried_adam": ExplorationSwitch(reinit_actor=True, carry_optimizer_state=True),  # one optimiser, part reset
+}
+
+
+@pytest.mark.parametrize("switch", SWITCHES.values(), ids=SWITCHES.keys())
 def test_a_fused_update_equals_each_seeds_own_update_in_both_phases(switch):
     alone = [make_agent(seed, switch=switch) for seed in SEEDS]
     packed = [make_agent(seed, switch=switch) for seed in SEEDS]
@@ -59,6 +64,12 @@ def test_a_fused_update_equals_each_seeds_own_update_in_both_phases(switch):
                 alone[seed].loss.state_dict().items(), packed[seed].loss.state_dict().values()
             ):
                 torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6, msg=name)
+            # one Adam over all seeds steps each seed's own optimiser state, which its checkpoint saves
+            want_state, got_state = (a[seed].optimizer.state_dict()["state"] for a in (alone, packed))
+            assert want_state.keys() == got_state.keys() and want_state
+            for index, state in want_state.items():
+                for key in ("step", "exp_avg", "exp_avg_sq"):
+                    torch.testing.assert_close(got_state[index][key], state[key], rtol=1e-4, atol=1e-6)
     trainable = [name for name, p in packed[0].loss.named_parameters() if p.requires_grad]
     assert not any(name.startswith("sf_network_params") for name in trainable)  # psi frozen online, in the pack too
 

@@ -9,13 +9,14 @@ update to the pack and waits; once every running seed waits, the pack makes thei
 On CUDA (:func:`fuses_updates`) the updates of ESR learners in the same phase are one call
 (:func:`fused_update`): each seed's loss terms ``vmap``-ped over the seeds' stacked parameters, the seeds'
 totals summed and back-propagated once (they share no parameter, so each seed's gradients are exactly its
-own), then each seed's optimiser and targets stepped. Any other update (on a CPU, another method, a variant
-whose loss draws its own random numbers) is made as the separate run makes it. ``docs/speed.md``, "Seeds in
-one process".
+own), then one Adam step over all seeds' parameters and each seed's targets. Any other update (on a CPU,
+another method, a variant whose loss draws its own random numbers) is made as the separate run makes it.
+``docs/speed.md``, "Seeds in one process".
 """
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ __all__ = [
     "fused_update",
     "fuses_updates",
     "make_updates",
+    "one_adam_step",
 ]
 
 
@@ -216,7 +218,8 @@ def fused_update(requests: Sequence[UpdateRequest]) -> list[TensorDictBase | Non
     actor's, which the loss calls directly) are stacked ``[k, ...]`` and the loss terms of
     :meth:`~torchrl_esr.train.esr_agent.ESRAgent.loss_terms` are ``vmap``-ped over them with the seeds'
     batches ``[k, B]`` and noise ``[k, 2B, A]``. The sum of the k totals is back-propagated once, through
-    the stack into each learner's own parameters; then each learner steps its optimiser and its targets.
+    the stack into each learner's own parameters; then one Adam step over every learner's parameters
+    (:func:`one_adam_step`) and each learner's targets.
     The numbers equal k separate updates to float rounding (a batched matmul adds in another order).
     """
     agents = [r.agent for r in requests]
@@ -239,13 +242,57 @@ def fused_update(requests: Sequence[UpdateRequest]) -> list[TensorDictBase | Non
     for agent in agents:
         agent.optimizer.zero_grad(set_to_none=True)
     values.pop("total").sum().backward()
+    one_adam_step([agent.optimizer for agent in agents])
     results = []
     for index, agent in enumerate(agents):
-        agent.optimizer.step()
         agent.finish_update()
         seed_values = {name: value[index] for name, value in values.items()}
         results.append(TensorDict(seed_values, batch_size=[]).detach() if diagnostics else None)
     return results
+
+
+def one_adam_step(optimizers: Sequence[torch.optim.Optimizer]) -> None:
+    """The seeds' optimiser steps as one: a fused Adam over every seed's parameters, sharing each parameter's
+    state with its seed's own optimiser (Adam is elementwise, so it is k independent Adams, and each seed's
+    optimiser, checkpointed with its run, holds its state). Made once per phase (:func:`_combined_adam`);
+    optimisers of other settings step one by one."""
+    combined = _combined_adam(tuple(optimizers))
+    if combined is not None and not _shares_state(combined, optimizers):  # a switch that kept an optimiser reset
+        _combined_adam.cache_clear()  # some of its state (carry_optimizer_state): made again from theirs
+        combined = _combined_adam(tuple(optimizers))
+    if combined is None:
+        for optimizer in optimizers:
+            optimizer.step()
+        return
+    combined.step()
+    for optimizer in optimizers:  # a parameter's first step made its state in the combined Adam
+        for parameter in optimizer.param_groups[0]["params"]:
+            if parameter in combined.state:
+                optimizer.state[parameter] = combined.state[parameter]
+
+
+def _shares_state(combined: torch.optim.Adam, optimizers: Sequence[torch.optim.Optimizer]) -> bool:
+    """Each parameter's state in ``combined`` is its seed optimiser's (both absent before its first step)."""
+    return all(
+        combined.state.get(p) is optimizer.state.get(p)
+        for optimizer in optimizers
+        for p in optimizer.param_groups[0]["params"]
+    )
+
+
+@functools.lru_cache(maxsize=4)  # the seeds' optimisers of the phases a pack is in: a new set at the switch
+def _combined_adam(optimizers: tuple[torch.optim.Optimizer, ...]) -> torch.optim.Adam | None:
+    """One Adam over ``optimizers``' parameters with their settings and their state so far (``None`` unless
+    each has one parameter group and all have the same settings)."""
+    groups = [optimizer.param_groups for optimizer in optimizers]
+    settings = [{k: v for k, v in group.items() if k != "params"} for seed_groups in groups for group in seed_groups]
+    if any(len(seed_groups) != 1 for seed_groups in groups) or any(other != settings[0] for other in settings):
+        return None
+    combined = torch.optim.Adam([p for seed_groups in groups for p in seed_groups[0]["params"]], **settings[0])
+    for optimizer in optimizers:
+        for parameter, state in optimizer.state.items():
+            combined.state[parameter] = state  # the same dict: each step reaches both
+    return combined
 
 
 def _learner_state(agent) -> TensorDictBase:
